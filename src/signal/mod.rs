@@ -1,0 +1,325 @@
+//! Plain data types shared by the solver's recordings, the recording layer and the agent:
+//! sample batches, the bridge description, per-vehicle events and simulator ground truth.
+//!
+//! These are the payloads of the stream interfaces of `DOMAIN.md` §4. Everything here is
+//! SI inside; fields that carry user-boundary units say so in their name (`_ue` microstrain,
+//! `_kmh`, `_kg`). Timestamps are nanoseconds since the Unix epoch (`u64`).
+//!
+//! Sign conventions (DOMAIN.md §1): y is positive up, bending moment sagging-positive,
+//! soffit strain tension-positive, so `M_total = E·I·ε/c` (thesis Eq. 8.6 with `y = −c`).
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Key expressions and MCAP topics (the topic is the key with a leading `/`).
+pub mod keys {
+    /// Midspan soffit strain, µε.
+    pub fn strain(bridge: &str) -> String {
+        format!("bridge/{bridge}/midspan/strain")
+    }
+    /// Midspan vertical acceleration, m/s², up positive.
+    pub fn accel(bridge: &str) -> String {
+        format!("bridge/{bridge}/midspan/accel")
+    }
+    /// One result per detected vehicle.
+    pub fn events(bridge: &str) -> String {
+        format!("bridge/{bridge}/daf/events")
+    }
+    /// Results over the alert threshold, and faults.
+    pub fn alerts(bridge: &str) -> String {
+        format!("bridge/{bridge}/daf/alerts")
+    }
+    /// Agent health (queryable).
+    pub fn status(bridge: &str) -> String {
+        format!("bridge/{bridge}/daf/status")
+    }
+    /// Simulator ground truth, one record per vehicle.
+    pub fn truth(bridge: &str) -> String {
+        format!("sim/{bridge}/truth/crossings")
+    }
+    /// Simulator truth time series (deflection, acceleration, moments at midspan).
+    pub fn truth_series(bridge: &str) -> String {
+        format!("sim/{bridge}/truth/midspan")
+    }
+    /// MCAP topic for a key expression.
+    pub fn topic(key: &str) -> String {
+        format!("/{key}")
+    }
+}
+
+/// One or more consecutive, uniformly spaced samples of one channel (DOMAIN.md §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SampleBatch {
+    /// Time of the first sample, ns since the Unix epoch.
+    pub t0_ns: u64,
+    /// Sample period, ns.
+    pub period_ns: u64,
+    /// Sample values in the channel's unit (µε for strain, m/s² for acceleration).
+    pub values: Vec<f64>,
+}
+
+impl SampleBatch {
+    /// Time of sample `i`, ns.
+    pub fn time_ns(&self, i: usize) -> u64 {
+        self.t0_ns + self.period_ns * i as u64
+    }
+    /// Time just after the last sample (start of the next contiguous batch), ns.
+    pub fn end_ns(&self) -> u64 {
+        self.t0_ns + self.period_ns * self.values.len() as u64
+    }
+}
+
+/// Which sensor channel a batch belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Channel {
+    /// Midspan soffit strain, µε, tension positive.
+    Strain,
+    /// Midspan vertical acceleration, m/s², up positive.
+    Accel,
+}
+
+/// Coefficients of a Dynamic Load Signature `DLS = a·(v̈ − b)/fn^k` (thesis Table 8.2 form;
+/// Eq. 8.4 is `a = 1.81e7`, `b = −0.0171`, `k = 2`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DlsCoefficients {
+    /// Scale `a`, N·m·Hz^k/(m/s²).
+    pub a: f64,
+    /// Acceleration offset `b`, m/s² (Eq. 8.4: −0.0171, so the bracket is `v̈ + 0.0171`).
+    pub b: f64,
+    /// Exponent `k` of fn.
+    pub exponent: f64,
+}
+
+impl DlsCoefficients {
+    /// Thesis Eq. 8.4 (BD7 trucks, simply supported beam-and-slab bridges, Class A).
+    pub const EQ_8_4: DlsCoefficients = DlsCoefficients {
+        a: 1.81e7,
+        b: -0.0171,
+        exponent: 2.0,
+    };
+
+    /// Dynamic moment, N·m, at midspan acceleration `accel_mps2` on a bridge of first
+    /// natural frequency `fn_hz`.
+    pub fn dynamic_moment_nm(&self, accel_mps2: f64, fn_hz: f64) -> f64 {
+        self.a * (accel_mps2 - self.b) / fn_hz.powf(self.exponent)
+    }
+}
+
+impl Default for DlsCoefficients {
+    fn default() -> Self {
+        Self::EQ_8_4
+    }
+}
+
+/// What a recording's `bridge` metadata record says about the instrumented bridge.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BridgeInfo {
+    /// Bridge identifier used in key expressions.
+    pub id: String,
+    /// Span, m.
+    pub span_m: f64,
+    /// Flexural rigidity, N·m².
+    pub ei_nm2: f64,
+    /// Mass per metre, kg/m.
+    pub mass_per_m_kg: f64,
+    /// First natural frequency, Hz.
+    pub fn_hz: f64,
+    /// Damping ratio (0.03 for 3 %).
+    pub damping_ratio: f64,
+    /// Distance from the neutral axis down to the strain gauge, m (> 0).
+    pub gauge_c_m: f64,
+    /// Signature coefficients, when the recording knows them.
+    pub dls: Option<DlsCoefficients>,
+}
+
+impl BridgeInfo {
+    /// The MCAP metadata record name.
+    pub const METADATA_NAME: &'static str = "bridge";
+
+    /// As MCAP metadata (string values, DOMAIN.md §4).
+    pub fn to_metadata(&self) -> BTreeMap<String, String> {
+        let mut m = BTreeMap::new();
+        m.insert("id".into(), self.id.clone());
+        m.insert("span_m".into(), fmt_f64(self.span_m));
+        m.insert("ei_nm2".into(), fmt_f64(self.ei_nm2));
+        m.insert("mass_per_m_kg".into(), fmt_f64(self.mass_per_m_kg));
+        m.insert("fn_hz".into(), fmt_f64(self.fn_hz));
+        m.insert("damping_ratio".into(), fmt_f64(self.damping_ratio));
+        m.insert("gauge_c_m".into(), fmt_f64(self.gauge_c_m));
+        if let Some(d) = &self.dls {
+            m.insert("dls_a".into(), fmt_f64(d.a));
+            m.insert("dls_b".into(), fmt_f64(d.b));
+            m.insert("dls_exponent".into(), fmt_f64(d.exponent));
+        }
+        m
+    }
+
+    /// From MCAP metadata; the error names the missing or unparsable key.
+    pub fn from_metadata(m: &BTreeMap<String, String>) -> Result<Self, MetadataError> {
+        let num = |k: &str| -> Result<f64, MetadataError> {
+            let s = m.get(k).ok_or_else(|| MetadataError::Missing(k.to_string()))?;
+            let v: f64 = s.trim().parse().map_err(|_| MetadataError::NotANumber {
+                key: k.to_string(),
+                value: s.clone(),
+            })?;
+            if !v.is_finite() {
+                return Err(MetadataError::NotANumber {
+                    key: k.to_string(),
+                    value: s.clone(),
+                });
+            }
+            Ok(v)
+        };
+        let dls = match (m.get("dls_a"), m.get("dls_b"), m.get("dls_exponent")) {
+            (None, None, None) => None,
+            _ => Some(DlsCoefficients {
+                a: num("dls_a")?,
+                b: num("dls_b")?,
+                exponent: num("dls_exponent")?,
+            }),
+        };
+        Ok(BridgeInfo {
+            id: m
+                .get("id")
+                .cloned()
+                .ok_or_else(|| MetadataError::Missing("id".into()))?,
+            span_m: num("span_m")?,
+            ei_nm2: num("ei_nm2")?,
+            mass_per_m_kg: num("mass_per_m_kg")?,
+            fn_hz: num("fn_hz")?,
+            damping_ratio: num("damping_ratio")?,
+            gauge_c_m: num("gauge_c_m")?,
+            dls,
+        })
+    }
+}
+
+/// Shortest string that parses back to the same `f64`.
+fn fmt_f64(v: f64) -> String {
+    format!("{v:?}")
+}
+
+/// A `bridge` metadata record that cannot be used.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum MetadataError {
+    /// A required key is absent.
+    #[error("bridge metadata: key `{0}` is missing")]
+    Missing(String),
+    /// A key's value is not a finite number.
+    #[error("bridge metadata: key `{key}` = {value:?} is not a finite number")]
+    NotANumber { key: String, value: String },
+}
+
+/// One result per detected vehicle (`bridge/{id}/daf/events`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// Bridge identifier.
+    pub bridge: String,
+    /// Increasing event number.
+    pub event_id: u64,
+    /// Start of the event (strain above baseline + threshold, less pre-trigger), ns.
+    pub start_time_ns: u64,
+    /// End of the event, ns.
+    pub end_time_ns: u64,
+    /// Instant of peak strain, ns.
+    pub peak_time_ns: u64,
+    /// Peak strain above baseline, µε.
+    pub strain_peak_ue: f64,
+    /// Baseline strain removed before the peak was read, µε.
+    pub baseline_ue: f64,
+    /// Midspan acceleration at the peak instant, m/s².
+    pub accel_at_peak_mps2: f64,
+    /// Eq. 8.6 total moment, N·m.
+    pub total_moment_nm: f64,
+    /// Dynamic moment from the estimator, N·m.
+    pub dynamic_moment_nm: f64,
+    /// `M_total − M_dyn`, N·m.
+    pub static_moment_nm: f64,
+    /// Eq. 8.7 DAF; `None` when it is not defined (flags say why).
+    pub daf: Option<f64>,
+    /// Second estimate: DAF from the strain alone (low-pass static strain).
+    pub daf_strain_only: Option<f64>,
+    /// First natural frequency used, Hz.
+    pub fn_hz: f64,
+    /// Estimator that produced `dynamic_moment_nm` (`dls`, ...).
+    pub estimator: String,
+    /// Conditions worth knowing (multiple presence, saturation, gap, envelope, ...).
+    pub flags: Vec<String>,
+}
+
+/// Simulator ground truth for one vehicle (`sim/{id}/truth/crossings`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    /// Vehicle number within the recording.
+    pub vehicle_id: u64,
+    /// Vehicle class (`bd7`, `sa6`, ...).
+    pub class: String,
+    /// Gross vehicle weight, kg.
+    pub gvw_kg: f64,
+    /// Speed, km/h.
+    pub speed_kmh: f64,
+    /// Instant of maximum total midspan moment, ns.
+    pub peak_time_ns: u64,
+    /// Maximum total midspan moment, N·m.
+    pub total_moment_nm: f64,
+    /// Static midspan moment at that instant, N·m.
+    pub static_moment_nm: f64,
+    /// Eq. 1.1 DAF.
+    pub daf: f64,
+    /// Midspan acceleration at that instant ("corresponding acceleration"), m/s².
+    pub accel_at_peak_mps2: f64,
+    /// Soffit strain at that instant, µε.
+    pub strain_peak_ue: f64,
+    /// Static axle loads, kg.
+    pub axle_loads_kg: Vec<f64>,
+    /// Axle spacings, m (len = axles − 1).
+    pub axle_spacings_m: Vec<f64>,
+    /// Time the front axle enters the bridge, ns.
+    pub enter_time_ns: u64,
+    /// Time the last axle leaves the bridge, ns.
+    pub leave_time_ns: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bridge_metadata_round_trips_and_names_bad_keys() {
+        let b = BridgeInfo {
+            id: "b1".into(),
+            span_m: 30.0,
+            ei_nm2: 7.9e10,
+            mass_per_m_kg: 21068.0,
+            fn_hz: 3.39,
+            damping_ratio: 0.03,
+            gauge_c_m: 1.1,
+            dls: Some(DlsCoefficients::EQ_8_4),
+        };
+        let m = b.to_metadata();
+        assert_eq!(BridgeInfo::from_metadata(&m).unwrap(), b);
+        let mut bad = m.clone();
+        bad.insert("fn_hz".into(), "fast".into());
+        assert_eq!(
+            BridgeInfo::from_metadata(&bad),
+            Err(MetadataError::NotANumber {
+                key: "fn_hz".into(),
+                value: "fast".into()
+            })
+        );
+        bad.remove("gauge_c_m");
+        bad.insert("fn_hz".into(), "3.39".into());
+        assert_eq!(
+            BridgeInfo::from_metadata(&bad),
+            Err(MetadataError::Missing("gauge_c_m".into()))
+        );
+    }
+
+    #[test]
+    fn eq_8_4_value() {
+        // 1.81e7 * (0.05 + 0.0171) / 3.39^2
+        let d = DlsCoefficients::EQ_8_4.dynamic_moment_nm(0.05, 3.39);
+        assert!((d - 1.81e7 * 0.0671 / (3.39f64 * 3.39)).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,1 @@
+//! VBI solver
