@@ -1,1 +1,3 @@
 //! Integration tests: one binary, a module per purpose.
+
+mod vbi_verification;
