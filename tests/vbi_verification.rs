@@ -319,3 +319,57 @@ fn stock_frequencies_match_table_5_11_and_eq_8_5() {
         worst_table * 100.0
     );
 }
+
+/// Section 6.4.1: SA6 mean vehicle on the 28 m stock bridge, 80 km/h, smooth road, with
+/// axle-group spacings d1/d2 (centre to centre) of 4/9.4 (A), 4/7.1 (B), 5.7/7.1 m (C).
+fn sa6_case(d1: f64, d2: f64) -> (f64, f64) {
+    let mut spec = VehicleSpec::mean(VehicleClass::Sa6);
+    // Groups: {1}, {2,3}, {4,5,6}; in-group spacings from Table 5.7 means.
+    let (s23, s45, s56) = (1.35, 1.35, 1.35);
+    let g2 = s23 / 2.0;
+    let g3 = (2.0 * s45 + s56) / 3.0; // tridem centroid behind axle 4
+    let s12 = d1 - g2;
+    let s34 = d2 - (s23 - g2) - g3;
+    spec.axle_spacings_m = vec![s12, s23, s34, s45, s56];
+    let b = stock::by_span(28.0).unwrap();
+    let beam = Beam::new(&b.beam_spec()).unwrap();
+    let veh = on_road(&spec, 80.0 / 3.6, 100.0);
+    let res = simulate(
+        &beam,
+        &[veh],
+        &RoadProfile::smooth(),
+        &SolverOptions::default(),
+        None,
+    )
+    .unwrap();
+    let p = res.peak().unwrap();
+    (p.daf, p.accel_mps2)
+}
+
+#[test]
+fn sa6_axle_group_spacing_experiment_section_6_4_1() {
+    let a = sa6_case(4.0, 9.4);
+    let b = sa6_case(4.0, 7.1);
+    let c = sa6_case(5.7, 7.1);
+    eprintln!(
+        "Section 6.4.1 (ours vs thesis): A DAF {:.3} (1.01) a {:.3} (0.01); B {:.3} (1.046) a {:.3} (0.048); C {:.3} (1.057) a {:.3} (0.058)",
+        a.0, a.1, b.0, b.1, c.0, c.1
+    );
+    assert!(
+        a.0 < b.0 && b.0 < c.0,
+        "expected DAF A < B < C, got {a:?} {b:?} {c:?}"
+    );
+    // Regression bound against the thesis's figures (they agree to about 0.001 today).
+    for (ours, daf, acc) in [(a, 1.01, 0.01), (b, 1.046, 0.048), (c, 1.057, 0.058)] {
+        assert!(
+            (ours.0 - daf).abs() < 0.01,
+            "DAF {} vs thesis {daf}",
+            ours.0
+        );
+        assert!(
+            (ours.1 - acc).abs() < 0.005,
+            "accel {} vs thesis {acc}",
+            ours.1
+        );
+    }
+}

@@ -14,6 +14,7 @@
 
 pub mod beam;
 pub mod road;
+pub mod scenario;
 pub mod solver;
 pub mod stock;
 pub mod vehicle;
