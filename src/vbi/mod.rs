@@ -11,8 +11,11 @@
 
 // Index loops mirror the matrix algebra they implement; iterator chains would hide it.
 #![allow(clippy::needless_range_loop)]
+// Table data such as 6.28 t is not 2π.
+#![allow(clippy::approx_constant)]
 
 pub mod beam;
+pub mod fleet;
 pub mod road;
 pub mod scenario;
 pub mod solver;

@@ -223,12 +223,13 @@ struct VehBlock {
     offset: usize,
     n: usize,
     m: DMatrix<f64>,
-    c: DMatrix<f64>,
-    k: DMatrix<f64>,
-    /// (M + γΔtC + βΔt²K)⁻¹ without tyres.
-    a0_inv: DMatrix<f64>,
-    /// The same with every tyre on rigid ground.
-    ag_inv: DMatrix<f64>,
+    /// Suspension K and C, row-major.
+    k: Vec<f64>,
+    c: Vec<f64>,
+    /// (M + γΔtC + βΔt²K)⁻¹ without tyres, row-major.
+    a0_inv: Vec<f64>,
+    /// The same with every tyre on rigid ground, row-major.
+    ag_inv: Vec<f64>,
 }
 
 #[derive(Clone, Copy)]
@@ -349,10 +350,10 @@ pub fn simulate(
             offset: nb + nv,
             n,
             m: v.m.clone(),
-            c: v.c.clone(),
-            k: v.k.clone(),
-            a0_inv: inv(a0, "effective mass")?,
-            ag_inv: inv(ag, "effective mass with tyres")?,
+            c: row_major(&v.c),
+            k: row_major(&v.k),
+            a0_inv: row_major(&inv(a0, "effective mass")?),
+            ag_inv: row_major(&inv(ag, "effective mass with tyres")?),
         });
         nv += n;
     }
@@ -368,6 +369,9 @@ pub fn simulate(
         })?
         .inverse();
     let band = bandwidth(&beam.k).max(bandwidth(&beam.c));
+    let kb = Band::new(&beam.k, band);
+    let cb = Band::new(&beam.c, band);
+    let ab_inv = ab_inv.as_slice().to_vec();
 
     // Initial state.
     let mut u = vec![0.0; ntot];
@@ -537,16 +541,16 @@ pub fn simulate(
         // rhs = F − C v̂ − K û.
         rhs.iter_mut().for_each(|x| *x = 0.0);
         if !bridge_at_rest {
-            band_matvec_sub(&beam.k, &uh[..nb], &mut rhs[..nb], band);
-            band_matvec_sub(&beam.c, &vh[..nb], &mut rhs[..nb], band);
+            kb.matvec_sub(&uh[..nb], &mut rhs[..nb]);
+            cb.matvec_sub(&vh[..nb], &mut rhs[..nb]);
         }
         if vehicles_active {
             for b in &blocks {
+                let (us, vs) = (&uh[b.offset..b.offset + b.n], &vh[b.offset..b.offset + b.n]);
                 for i in 0..b.n {
-                    let mut s = 0.0;
-                    for j in 0..b.n {
-                        s += b.k[(i, j)] * uh[b.offset + j] + b.c[(i, j)] * vh[b.offset + j];
-                    }
+                    let kr = &b.k[i * b.n..(i + 1) * b.n];
+                    let cr = &b.c[i * b.n..(i + 1) * b.n];
+                    let s: f64 = (0..b.n).map(|j| kr[j] * us[j] + cr[j] * vs[j]).sum();
                     rhs[b.offset + i] -= s;
                 }
             }
@@ -641,17 +645,18 @@ pub fn simulate(
                                 if !k.valid[q] {
                                     continue;
                                 }
-                                let col = k.dofs[q];
+                                let col = &ab_inv[k.dofs[q] * nb..(k.dofs[q] + 1) * nb];
                                 let nq = k.n[q];
-                                for (row, zr) in zi[..nb].iter_mut().enumerate() {
-                                    *zr += nq * ab_inv[(row, col)];
+                                for (zr, &m) in zi[..nb].iter_mut().zip(col) {
+                                    *zr += nq * m;
                                 }
                                 w_b[ri][q] =
                                     c.kappa * k.n[q] + BETA * dt * dt * c.c_t * k.v * k.dn[q];
                             }
                         }
+                        let dl = d - b.offset;
                         for row in 0..b.n {
-                            zi[b.offset + row] = -b.a0_inv[(row, d - b.offset)];
+                            zi[b.offset + row] = -b.a0_inv[row * b.n + dl];
                         }
                     }
                     for (ri, &ci) in dyn_contacts.iter().enumerate() {
@@ -789,40 +794,63 @@ fn bandwidth(m: &DMatrix<f64>) -> usize {
     bw
 }
 
-/// out −= M x over the band.
-fn band_matvec_sub(m: &DMatrix<f64>, x: &[f64], out: &mut [f64], bw: usize) {
-    let n = x.len();
-    for i in 0..n {
-        let lo = i.saturating_sub(bw);
-        let hi = (i + bw + 1).min(n);
-        let mut s = 0.0;
-        for j in lo..hi {
-            s += m[(i, j)] * x[j];
+/// A banded square matrix stored row by row: row i holds columns `lo(i)..lo(i)+len(i)`.
+struct Band {
+    lo: Vec<usize>,
+    rows: Vec<Vec<f64>>,
+}
+
+impl Band {
+    fn new(m: &DMatrix<f64>, bw: usize) -> Band {
+        let n = m.nrows();
+        let mut lo = Vec::with_capacity(n);
+        let mut rows = Vec::with_capacity(n);
+        for i in 0..n {
+            let l = i.saturating_sub(bw);
+            let h = (i + bw + 1).min(n);
+            lo.push(l);
+            rows.push((l..h).map(|j| m[(i, j)]).collect());
         }
-        out[i] -= s;
+        Band { lo, rows }
+    }
+
+    /// out −= M x.
+    fn matvec_sub(&self, x: &[f64], out: &mut [f64]) {
+        for (i, (row, &l)) in self.rows.iter().zip(&self.lo).enumerate() {
+            let s: f64 = row
+                .iter()
+                .zip(&x[l..l + row.len()])
+                .map(|(a, b)| a * b)
+                .sum();
+            out[i] -= s;
+        }
     }
 }
 
-fn dense_matvec(m: &DMatrix<f64>, x: &[f64], out: &mut [f64]) {
-    // Column-major storage: accumulate column by column.
+/// out = M x for a square column-major matrix stored as a slice.
+fn dense_matvec(m: &[f64], x: &[f64], out: &mut [f64]) {
+    let n = x.len();
     out.iter_mut().for_each(|o| *o = 0.0);
-    for (j, xj) in x.iter().enumerate() {
-        if *xj == 0.0 {
+    for (j, &xj) in x.iter().enumerate() {
+        if xj == 0.0 {
             continue;
         }
-        let col = m.column(j);
-        for (o, mij) in out.iter_mut().zip(col.iter()) {
+        let col = &m[j * n..(j + 1) * n];
+        for (o, &mij) in out.iter_mut().zip(col) {
             *o += mij * xj;
         }
     }
 }
 
-fn block_matvec(m: &DMatrix<f64>, x: &[f64], out: &mut [f64], off: usize, n: usize) {
+/// out[off..off+n] = M x[off..off+n] for a row-major n×n slice.
+fn block_matvec(m: &[f64], x: &[f64], out: &mut [f64], off: usize, n: usize) {
+    let xs = &x[off..off + n];
     for i in 0..n {
-        let mut s = 0.0;
-        for j in 0..n {
-            s += m[(i, j)] * x[off + j];
-        }
-        out[off + i] = s;
+        let row = &m[i * n..(i + 1) * n];
+        out[off + i] = row.iter().zip(xs).map(|(a, b)| a * b).sum();
     }
+}
+
+fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
+    m.transpose().as_slice().to_vec()
 }

@@ -178,7 +178,9 @@ pub struct VehicleSpec {
     pub axle_spacings_m: Vec<f64>,
     /// Mechanics per axle (len = axles); ignored for a moving force.
     pub axles: Vec<AxleMechanics>,
-    /// Tractor (first body) mass without axles, kg, for articulated presets.
+    /// Tractor (first body) mass without axles, kg, for articulated presets; `None`: the
+    /// class default (6 420 kg SA6/BD7, 4 890 kg SA5, Section 5.3.4) capped at 70 % of the
+    /// tractor axles' sprung load.
     #[serde(default)]
     pub tractor_mass_kg: Option<f64>,
     /// Fifth wheel position ahead of the tractor's drive-group centroid, m.
@@ -207,7 +209,6 @@ fn default_overhang() -> f64 {
 }
 
 /// Mean BD7 axle loads (Table 5.3), t.
-#[allow(clippy::approx_constant)] // 6.28 t is data, not 2π.
 pub const BD7_MEAN_LOADS_T: [f64; 7] = [6.22, 6.62, 6.67, 6.65, 7.03, 6.06, 6.28];
 /// Mean BD7 axle spacings (Table 5.6), m.
 pub const BD7_MEAN_SPACINGS_M: [f64; 6] = [3.28, 1.37, 6.08, 1.36, 5.68, 1.35];
@@ -259,19 +260,19 @@ impl VehicleSpec {
                 t(&SA5_MEAN_LOADS_T),
                 SA5_MEAN_SPACINGS_M.to_vec(),
                 axle_set(class),
-                Some(4890.0),
+                None,
             ),
             VehicleClass::Sa6 => (
                 t(&SA6_MEAN_LOADS_T),
                 SA6_MEAN_SPACINGS_M.to_vec(),
                 axle_set(class),
-                Some(6420.0),
+                None,
             ),
             VehicleClass::Bd7 => (
                 t(&BD7_MEAN_LOADS_T),
                 BD7_MEAN_SPACINGS_M.to_vec(),
                 axle_set(class),
-                Some(6420.0),
+                None,
             ),
         };
         VehicleSpec {
@@ -737,9 +738,22 @@ fn derive_bodies(
             hinge_load_n: 0.0,
         });
     } else {
-        // Tractor: given mass fixes its fifth-wheel load H_1.
-        let mt = spec.tractor_mass_kg.unwrap_or(6420.0);
+        // Tractor: its mass fixes its fifth-wheel load H_1. The class default (6 420 kg,
+        // 4 890 kg for SA5) is capped at 70 % of the tractor's sprung load so that light
+        // (part-laden) vehicles still put weight on the fifth wheel; a mass given explicitly
+        // is used as is.
         let (_, wt) = group_centroid(0);
+        let mt = match spec.tractor_mass_kg {
+            Some(m) => m,
+            None => {
+                let default: f64 = if spec.class == VehicleClass::Sa5 {
+                    4890.0
+                } else {
+                    6420.0
+                };
+                default.min(0.7 * wt / G_MPS2)
+            }
+        };
         let mut h_in = wt - mt * G_MPS2;
         if h_in <= 0.0 {
             return Err(impossible(format!(
@@ -767,7 +781,18 @@ fn derive_bodies(
                 let sn = hinge_s[b + 1];
                 // m g = h_in + w − H ; m g (cg − sh) = mom_axles − H (sn − sh)
                 let h = (mom_axles - (h_in + w) * (cg - sh)) / ((sn - sh) - (cg - sh));
-                (h_in + w - h, cg, h)
+                let m = h_in + w - h;
+                if h > 0.0 && m > 0.0 && h.is_finite() {
+                    (m, cg, h)
+                } else {
+                    // Fallback for unusual load patterns: the coupling carries half the next
+                    // group's load (or half of what this trailer carries, if less) and the
+                    // CG follows from the moment balance.
+                    let (_, w_next) = group_centroid(b + 1);
+                    let h = (0.5 * w_next).min(0.5 * (h_in + w));
+                    let m = h_in + w - h;
+                    (m, sh + (mom_axles - h * (sn - sh)) / m, h)
+                }
             } else {
                 let mg = h_in + w;
                 (mg, sh + mom_axles / mg, 0.0)
