@@ -1,0 +1,204 @@
+//! JSON Schemas (draft 2020-12, MCAP schema encoding `jsonschema`) of the JSON messages in a
+//! recording. Hand-written; the tests keep them in step with the Rust types (every serialized
+//! field is a declared property, every declared property is required).
+
+/// MCAP schema encoding of every schema here.
+pub const ENCODING: &str = "jsonschema";
+
+/// Schema name of [`SAMPLE_BATCH`].
+pub const SAMPLE_BATCH_NAME: &str = "daf.SampleBatch";
+/// [`crate::signal::SampleBatch`]: `{t0_ns, period_ns, values}`.
+pub const SAMPLE_BATCH: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "daf.SampleBatch",
+  "description": "One or more consecutive, uniformly spaced samples of one channel. t0_ns is the time of the first sample (ns since the Unix epoch).",
+  "type": "object",
+  "properties": {
+    "t0_ns": { "type": "integer", "minimum": 0, "description": "time of the first sample, ns since the Unix epoch" },
+    "period_ns": { "type": "integer", "minimum": 1, "description": "sample period, ns" },
+    "values": { "type": "array", "minItems": 1, "items": { "type": "number" }, "description": "samples in the channel's unit (see channel metadata `unit`)" }
+  },
+  "required": ["t0_ns", "period_ns", "values"]
+}"#;
+
+/// Schema name of [`TRUTH`].
+pub const TRUTH_NAME: &str = "daf.Truth";
+/// [`crate::signal::Truth`]: simulator ground truth for one vehicle.
+pub const TRUTH: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "daf.Truth",
+  "description": "Simulator ground truth for one vehicle crossing.",
+  "type": "object",
+  "properties": {
+    "vehicle_id": { "type": "integer", "minimum": 0 },
+    "class": { "type": "string" },
+    "gvw_kg": { "type": "number" },
+    "speed_kmh": { "type": "number" },
+    "peak_time_ns": { "type": "integer", "minimum": 0, "description": "instant of maximum total midspan moment" },
+    "total_moment_nm": { "type": "number" },
+    "static_moment_nm": { "type": "number" },
+    "daf": { "type": "number" },
+    "accel_at_peak_mps2": { "type": "number" },
+    "strain_peak_ue": { "type": "number" },
+    "axle_loads_kg": { "type": "array", "items": { "type": "number" } },
+    "axle_spacings_m": { "type": "array", "items": { "type": "number" } },
+    "enter_time_ns": { "type": "integer", "minimum": 0 },
+    "leave_time_ns": { "type": "integer", "minimum": 0 }
+  },
+  "required": ["vehicle_id", "class", "gvw_kg", "speed_kmh", "peak_time_ns", "total_moment_nm",
+               "static_moment_nm", "daf", "accel_at_peak_mps2", "strain_peak_ue",
+               "axle_loads_kg", "axle_spacings_m", "enter_time_ns", "leave_time_ns"]
+}"#;
+
+/// Schema name of [`TRUTH_SAMPLE`].
+pub const TRUTH_SAMPLE_NAME: &str = "daf.TruthSample";
+/// [`super::TruthSample`]: one sample of the midspan truth time series.
+pub const TRUTH_SAMPLE: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "daf.TruthSample",
+  "description": "Simulator midspan truth at one instant (y up, moment sagging-positive).",
+  "type": "object",
+  "properties": {
+    "t_ns": { "type": "integer", "minimum": 0 },
+    "deflection_m": { "type": "number" },
+    "velocity_mps": { "type": "number" },
+    "accel_mps2": { "type": "number" },
+    "moment_nm": { "type": "number" },
+    "static_moment_nm": { "type": "number" }
+  },
+  "required": ["t_ns", "deflection_m", "velocity_mps", "accel_mps2", "moment_nm", "static_moment_nm"]
+}"#;
+
+/// Schema name of [`EVENT`].
+pub const EVENT_NAME: &str = "daf.Event";
+/// [`crate::signal::Event`]: one result per detected vehicle.
+pub const EVENT: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "daf.Event",
+  "description": "One DAF result per detected vehicle (Eq. 8.6, 8.7).",
+  "type": "object",
+  "properties": {
+    "bridge": { "type": "string" },
+    "event_id": { "type": "integer", "minimum": 0 },
+    "start_time_ns": { "type": "integer", "minimum": 0 },
+    "end_time_ns": { "type": "integer", "minimum": 0 },
+    "peak_time_ns": { "type": "integer", "minimum": 0 },
+    "strain_peak_ue": { "type": "number" },
+    "baseline_ue": { "type": "number" },
+    "accel_at_peak_mps2": { "type": "number" },
+    "total_moment_nm": { "type": "number" },
+    "dynamic_moment_nm": { "type": "number" },
+    "static_moment_nm": { "type": "number" },
+    "daf": { "type": ["number", "null"] },
+    "daf_strain_only": { "type": ["number", "null"] },
+    "fn_hz": { "type": "number" },
+    "estimator": { "type": "string" },
+    "flags": { "type": "array", "items": { "type": "string" } }
+  },
+  "required": ["bridge", "event_id", "start_time_ns", "end_time_ns", "peak_time_ns",
+               "strain_peak_ue", "baseline_ue", "accel_at_peak_mps2", "total_moment_nm",
+               "dynamic_moment_nm", "static_moment_nm", "daf", "daf_strain_only", "fn_hz",
+               "estimator", "flags"]
+}"#;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recording::TruthSample;
+    use crate::signal::{Event, SampleBatch, Truth};
+    use serde_json::Value;
+    use std::collections::BTreeSet;
+
+    /// Properties and required keys of `schema` both equal the keys of `example`.
+    fn check(schema: &str, example: Value) {
+        let s: Value = serde_json::from_str(schema).expect("schema is JSON");
+        assert_eq!(s["type"], "object");
+        let props: BTreeSet<String> = s["properties"]
+            .as_object()
+            .expect("properties")
+            .keys()
+            .cloned()
+            .collect();
+        let required: BTreeSet<String> = s["required"]
+            .as_array()
+            .expect("required")
+            .iter()
+            .map(|v| v.as_str().expect("string").to_string())
+            .collect();
+        let fields: BTreeSet<String> = example
+            .as_object()
+            .expect("object")
+            .keys()
+            .cloned()
+            .collect();
+        assert_eq!(props, fields, "properties vs serialized fields");
+        assert_eq!(required, fields, "required vs serialized fields");
+    }
+
+    #[test]
+    fn schemas_match_types() {
+        check(
+            SAMPLE_BATCH,
+            serde_json::to_value(SampleBatch {
+                t0_ns: 1,
+                period_ns: 2,
+                values: vec![1.0],
+            })
+            .unwrap(),
+        );
+        check(
+            TRUTH_SAMPLE,
+            serde_json::to_value(TruthSample {
+                t_ns: 0,
+                deflection_m: 0.0,
+                velocity_mps: 0.0,
+                accel_mps2: 0.0,
+                moment_nm: 0.0,
+                static_moment_nm: 0.0,
+            })
+            .unwrap(),
+        );
+        check(
+            TRUTH,
+            serde_json::to_value(Truth {
+                vehicle_id: 0,
+                class: "bd7".into(),
+                gvw_kg: 0.0,
+                speed_kmh: 0.0,
+                peak_time_ns: 0,
+                total_moment_nm: 0.0,
+                static_moment_nm: 0.0,
+                daf: 1.0,
+                accel_at_peak_mps2: 0.0,
+                strain_peak_ue: 0.0,
+                axle_loads_kg: vec![],
+                axle_spacings_m: vec![],
+                enter_time_ns: 0,
+                leave_time_ns: 0,
+            })
+            .unwrap(),
+        );
+        check(
+            EVENT,
+            serde_json::to_value(Event {
+                bridge: "b1".into(),
+                event_id: 0,
+                start_time_ns: 0,
+                end_time_ns: 0,
+                peak_time_ns: 0,
+                strain_peak_ue: 0.0,
+                baseline_ue: 0.0,
+                accel_at_peak_mps2: 0.0,
+                total_moment_nm: 0.0,
+                dynamic_moment_nm: 0.0,
+                static_moment_nm: 0.0,
+                daf: None,
+                daf_strain_only: None,
+                fn_hz: 3.0,
+                estimator: "dls".into(),
+                flags: vec![],
+            })
+            .unwrap(),
+        );
+    }
+}
