@@ -19,7 +19,7 @@
 //! truncated or corrupted files after every complete message before the damage.
 //!
 //! # WAV export
-//! `wav` writes each sensor channel as a 32-bit float mono WAV plus a JSON sidecar, and reads
+//! [`wav`] writes each sensor channel as a 32-bit float mono WAV plus a JSON sidecar, and reads
 //! them back as [`SampleBatch`]es.
 //!
 //! Errors from everything here are one enum, [`RecordingError`]; each names the file and, where
@@ -27,6 +27,7 @@
 
 pub mod reader;
 pub mod schemas;
+pub mod wav;
 pub mod writer;
 
 pub use reader::{Item, Payload, RecordingReader};
