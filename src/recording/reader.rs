@@ -453,7 +453,7 @@ mod tests {
 
     /// A recording of 2 × BATCHES batches, a truth record, a truth sample and an event, in
     /// small chunks; returns the number of messages.
-    fn write_demo(path: &Path) -> u64 {
+    pub(super) fn write_demo(path: &Path) -> u64 {
         let mut w = RecordingWriter::create_with_options(
             path,
             &bridge(),
@@ -626,7 +626,7 @@ mod tests {
     }
 
     /// A file with hand-made messages on a strain topic.
-    fn write_raw(path: &Path, encoding: &str, payloads: &[&[u8]]) {
+    pub(super) fn write_raw(path: &Path, encoding: &str, payloads: &[&[u8]]) {
         let mut w =
             mcap::Writer::new(std::io::BufWriter::new(File::create(path).unwrap())).unwrap();
         let ch = w
@@ -852,5 +852,42 @@ mod tests {
         assert!(e.to_string().contains("fn_hz"), "{e}");
         assert!(r.next().is_none());
         assert_eq!(r.bridge(), None);
+    }
+}
+
+/// Sample files for `tests/python/check_mcap.py`: written only when `DAF_MCAP_SAMPLE_DIR` is
+/// set (`demo.mcap` must pass the check; `bad-*.mcap` must fail it).
+#[cfg(test)]
+mod python_samples {
+    use super::tests::{write_demo, write_raw};
+    use crate::recording::test_util::bridge;
+    use std::path::Path;
+
+    #[test]
+    fn write_samples_for_python_check() {
+        let Some(dir) = std::env::var_os("DAF_MCAP_SAMPLE_DIR") else {
+            return;
+        };
+        let dir = Path::new(&dir);
+        std::fs::create_dir_all(dir).unwrap();
+        let demo = dir.join("demo.mcap");
+        write_demo(&demo);
+        let bytes = std::fs::read(&demo).unwrap();
+        std::fs::write(
+            dir.join("bad-truncated.mcap"),
+            &bytes[..bytes.len() * 6 / 10],
+        )
+        .unwrap();
+        // Valid file structure and schema, a message that violates the schema.
+        let mut w =
+            crate::recording::RecordingWriter::create(dir.join("bad-payload.mcap"), &bridge())
+                .unwrap();
+        let s = w
+            .add_sample_channel(crate::signal::Channel::Strain, "b1", 100.0, "sg")
+            .unwrap();
+        w.write_json(s, 0, &serde_json::json!({"t0_ns": -1, "values": []}))
+            .unwrap();
+        w.finish().unwrap();
+        write_raw(&dir.join("bad-no-schema.mcap"), "json", &[b"{}"]);
     }
 }
