@@ -26,8 +26,10 @@
 //!   [`RecordingError::Corrupt`] (bad CRC, unparsable record, bad magic, a length pointing past
 //!   the end of a file that has its end magic), and then nothing. Chunk CRCs are checked
 //!   before any message of the chunk is yielded, so no message of a damaged chunk is. The
-//!   data-section and summary CRCs are checked too. Chunks written without a CRC (CRC 0, not
-//!   ours) cannot be checked.
+//!   data-section and summary CRCs are checked too, but only at the data end record: damage
+//!   outside the chunks that still parses (say, a digit of the `bridge` metadata) is reported
+//!   after the last message, when it may already have been used. Chunks written without a CRC
+//!   (CRC 0, not ours) cannot be checked.
 //! - Damage before the first message makes [`RecordingReader::open`] fail.
 
 use super::{RecordingError, TopicKind};
@@ -765,20 +767,11 @@ mod tests {
         write_demo(&path);
         let (full, _) = read_all(&path);
         let mut bytes = std::fs::read(&path).unwrap();
-        // Find the chunks (opcode 0x06 then a length) by walking the top-level records.
-        let mut chunks = Vec::new();
-        let mut pos = mcap::MAGIC.len();
-        while pos + 9 <= bytes.len() {
-            let opcode = bytes[pos];
-            let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
-            if opcode == op::CHUNK {
-                chunks.push((pos, pos + 9 + len));
-            }
-            if opcode == op::FOOTER {
-                break;
-            }
-            pos += 9 + len;
-        }
+        let chunks: Vec<(usize, usize)> = top_level_records(&bytes)
+            .into_iter()
+            .filter(|r| r.0 == op::CHUNK)
+            .map(|r| (r.1, r.2))
+            .collect();
         assert!(chunks.len() >= 4, "{} chunks", chunks.len());
         // Flip a byte in the middle of the compressed data of the third chunk.
         let (start, end) = chunks[2];
@@ -830,6 +823,64 @@ mod tests {
         assert!(matches!(e, RecordingError::Corrupt { .. }), "{e}");
         std::fs::write(&bad, b"").unwrap();
         assert!(RecordingReader::open(&bad).is_err());
+    }
+
+    /// Top-level records as (opcode, start, end).
+    fn top_level_records(bytes: &[u8]) -> Vec<(u8, usize, usize)> {
+        let mut out = Vec::new();
+        let mut pos = mcap::MAGIC.len();
+        while pos + 9 <= bytes.len() {
+            let opcode = bytes[pos];
+            let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+            out.push((opcode, pos, pos + 9 + len));
+            if opcode == op::FOOTER {
+                break;
+            }
+            pos += 9 + len;
+        }
+        out
+    }
+
+    #[test]
+    fn bridge_metadata_is_the_first_record() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("demo.mcap");
+        write_demo(&path);
+        let records = top_level_records(&std::fs::read(&path).unwrap());
+        assert_eq!(records[0].0, op::HEADER);
+        assert_eq!(records[1].0, op::METADATA);
+        assert!(records[2..].iter().any(|r| r.0 == op::CHUNK));
+    }
+
+    #[test]
+    fn damage_outside_chunks_is_caught_by_the_data_section_crc() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("demo.mcap");
+        let n = write_demo(&path);
+        let mut bytes = std::fs::read(&path).unwrap();
+        let (_, start, end) = top_level_records(&bytes)[1];
+        // span_m "30.0" becomes "40.0": still a valid record, but not what was written.
+        let at = start
+            + bytes[start..end]
+                .windows(4)
+                .position(|w| w == b"30.0")
+                .unwrap();
+        bytes[at] = b'4';
+        let bad = dir.path().join("meta-flipped.mcap");
+        std::fs::write(&bad, &bytes).unwrap();
+        let mut r = RecordingReader::open(&bad).unwrap();
+        assert_eq!(r.bridge().map(|b| b.span_m), Some(40.0));
+        let results: Vec<_> = r.by_ref().collect();
+        assert_eq!(results.len() as u64, n + 1);
+        match results.last() {
+            Some(Err(RecordingError::Corrupt {
+                reason, messages, ..
+            })) => {
+                assert_eq!(*messages, n);
+                assert!(reason.contains("Data section CRC"), "{reason}");
+            }
+            e => panic!("{e:?}"),
+        }
     }
 
     #[test]
