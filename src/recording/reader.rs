@@ -29,7 +29,12 @@
 //!   data-section and summary CRCs are checked too, but only at the data end record: damage
 //!   outside the chunks that still parses (say, a digit of the `bridge` metadata) is reported
 //!   after the last message, when it may already have been used. Chunks written without a CRC
-//!   (CRC 0, not ours) cannot be checked.
+//!   (CRC 0, not ours) cannot be checked. In files written by [`super::RecordingWriter`]
+//!   (header `library` starting with `daf/`) a record of unknown opcode, or a gap in a
+//!   channel's message sequence numbers, is damage (a flipped opcode or length makes the
+//!   parser skip a whole chunk, which the MCAP format allows for unknown records); in other
+//!   files unknown records are skipped as the MCAP specification says, and such a loss is only
+//!   caught by the data-section CRC at the end.
 //! - Damage before the first message makes [`RecordingReader::open`] fail.
 
 use super::{RecordingError, TopicKind};
@@ -104,6 +109,11 @@ struct State {
     bytes_fed: u64,
     last_good: u64,
     ends_with_magic: bool,
+    /// Written by [`super::RecordingWriter`] (header `library` starts with `daf/`): then an
+    /// unknown record or a gap in a channel's message sequence numbers is damage.
+    ours: bool,
+    /// Next expected sequence number per channel (our files only).
+    sequences: HashMap<u16, u32>,
 }
 
 /// Streaming reader of one recording; an iterator of `Result<Item, RecordingError>`.
@@ -176,6 +186,8 @@ impl RecordingReader {
                 bytes_fed: 0,
                 last_good: 0,
                 ends_with_magic,
+                ours: false,
+                sequences: HashMap::new(),
             },
             pending: None,
             done: false,
@@ -319,6 +331,17 @@ impl State {
             return Ok(None);
         }
         match record {
+            Record::Header(h) => {
+                self.ours = h.library.starts_with(super::writer::LIBRARY_PREFIX);
+                Ok(None)
+            }
+            Record::Unknown { opcode, .. } if self.ours => Err((
+                self.corrupt(format!(
+                    "unknown record opcode {opcode:#04x} in a file written by daf \
+                     (a damaged record: whatever it held is lost)"
+                )),
+                true,
+            )),
             Record::Channel(c) => {
                 self.channels.entry(c.id).or_insert_with(|| ChannelInfo {
                     kind: TopicKind::of(&c.topic),
@@ -345,6 +368,22 @@ impl State {
             }
             Record::Message { header, data } => {
                 let index = self.messages;
+                if self.ours {
+                    let expected = self.sequences.entry(header.channel_id).or_insert(0);
+                    if header.sequence != *expected {
+                        let topic = self
+                            .channels
+                            .get(&header.channel_id)
+                            .map_or("an undeclared channel", |c| c.topic.as_str());
+                        let reason = format!(
+                            "message {index} on {topic} has sequence number {}, expected {}: \
+                             messages are missing (a damaged record was skipped)",
+                            header.sequence, *expected
+                        );
+                        return Err((self.corrupt(reason), true));
+                    }
+                    *expected = expected.wrapping_add(1);
+                }
                 self.messages += 1;
                 self.message(index, &header, &data).map_err(|e| (e, false))
             }
@@ -456,11 +495,15 @@ mod tests {
     /// A recording of 2 × BATCHES batches, a truth record, a truth sample and an event, in
     /// small chunks; returns the number of messages.
     pub(super) fn write_demo(path: &Path) -> u64 {
+        write_demo_sized(path, BATCHES, 2048)
+    }
+
+    fn write_demo_sized(path: &Path, batches: u64, chunk_size: u64) -> u64 {
         let mut w = RecordingWriter::create_with_options(
             path,
             &bridge(),
             WriterOptions {
-                chunk_size: 2048,
+                chunk_size,
                 ..Default::default()
             },
         )
@@ -474,7 +517,7 @@ mod tests {
         let t = w.add_truth_channel("b1").unwrap();
         let ts = w.add_truth_series_channel("b1").unwrap();
         let ev = w.add_events_channel("b1").unwrap();
-        for k in 0..BATCHES {
+        for k in 0..batches {
             w.write_batch(s, &batch(k, 40.0)).unwrap();
             w.write_batch(a, &batch(k, 0.1)).unwrap();
         }
@@ -880,6 +923,69 @@ mod tests {
                 assert!(reason.contains("Data section CRC"), "{reason}");
             }
             e => panic!("{e:?}"),
+        }
+    }
+
+    /// Reads `bytes` as a file; panics only if the reader does.
+    fn read_bytes(dir: &Path, bytes: &[u8]) -> (Vec<Item>, Vec<RecordingError>) {
+        let path = dir.join("sweep.mcap");
+        std::fs::write(&path, bytes).unwrap();
+        let mut items = Vec::new();
+        let mut errors = Vec::new();
+        match RecordingReader::open(&path) {
+            Err(e) => errors.push(e),
+            Ok(r) => {
+                for x in r {
+                    match x {
+                        Ok(i) => items.push(i),
+                        Err(e) => errors.push(e),
+                    }
+                }
+            }
+        }
+        (items, errors)
+    }
+
+    #[test]
+    fn every_truncation_and_byte_flip_is_reported_and_never_yields_wrong_data() {
+        // Thousands of small rewrites: RAM-backed when there is a /dev/shm.
+        let dir = tempfile::tempdir_in("/dev/shm")
+            .or_else(|_| tempfile::tempdir())
+            .unwrap();
+        let path = dir.path().join("demo.mcap");
+        write_demo_sized(&path, 8, 512);
+        let (full, _) = read_all(&path);
+        let bytes = std::fs::read(&path).unwrap();
+        // Truncations: what is yielded is a prefix of the file's messages, then one error.
+        for cut in (0..bytes.len()).step_by(3) {
+            let (items, errors) = read_bytes(dir.path(), &bytes[..cut]);
+            assert_eq!(items[..], full[..items.len()], "cut at {cut}");
+            assert_eq!(errors.len(), 1, "cut at {cut}: {errors:?}");
+            assert!(
+                matches!(
+                    errors[0],
+                    RecordingError::Truncated { .. } | RecordingError::Corrupt { .. }
+                ),
+                "cut at {cut}: {}",
+                errors[0]
+            );
+        }
+        // Byte flips anywhere (magic, header, metadata, chunks, indexes, summary, footer) are
+        // all detected; messages of damaged chunks are never yielded.
+        let chunks: Vec<(usize, usize)> = top_level_records(&bytes)
+            .into_iter()
+            .filter(|r| r.0 == op::CHUNK)
+            .map(|r| (r.1, r.2))
+            .collect();
+        assert!(chunks.len() >= 3, "{} chunks", chunks.len());
+        for at in 0..bytes.len() {
+            let mut damaged = bytes.clone();
+            damaged[at] ^= 0x5a;
+            let (items, errors) = read_bytes(dir.path(), &damaged);
+            assert!(!errors.is_empty(), "flip at {at} went unnoticed");
+            if chunks.iter().any(|&(s, e)| (s..e).contains(&at)) {
+                assert_eq!(items[..], full[..items.len()], "flip at {at}");
+            }
         }
     }
 

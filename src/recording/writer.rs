@@ -13,6 +13,10 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+/// Start of the MCAP header `library` of files written here: the reader checks such files
+/// more strictly (per-channel sequence numbers count up from 0 without gaps).
+pub(crate) const LIBRARY_PREFIX: &str = "daf/";
+
 /// Options of a [`RecordingWriter`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WriterOptions {
@@ -124,7 +128,7 @@ impl RecordingWriter {
             .compression_threads(0)
             .chunk_size(Some(options.chunk_size))
             .library(format!(
-                "daf/{} {}",
+                "{LIBRARY_PREFIX}{} {}",
                 env!("CARGO_PKG_VERSION"),
                 mcap::LIBRARY_IDENTIFIER
             ))
