@@ -971,21 +971,19 @@ mod tests {
             );
         }
         // Byte flips anywhere (magic, header, metadata, chunks, indexes, summary, footer) are
-        // all detected; messages of damaged chunks are never yielded.
-        let chunks: Vec<(usize, usize)> = top_level_records(&bytes)
-            .into_iter()
+        // all detected, and what is yielded before is always the beginning of the file's
+        // messages: nothing of a damaged chunk, nothing after a lost one.
+        let chunks = top_level_records(&bytes)
+            .iter()
             .filter(|r| r.0 == op::CHUNK)
-            .map(|r| (r.1, r.2))
-            .collect();
-        assert!(chunks.len() >= 3, "{} chunks", chunks.len());
+            .count();
+        assert!(chunks >= 3, "{chunks} chunks");
         for at in 0..bytes.len() {
             let mut damaged = bytes.clone();
             damaged[at] ^= 0x5a;
             let (items, errors) = read_bytes(dir.path(), &damaged);
             assert!(!errors.is_empty(), "flip at {at} went unnoticed");
-            if chunks.iter().any(|&(s, e)| (s..e).contains(&at)) {
-                assert_eq!(items[..], full[..items.len()], "flip at {at}");
-            }
+            assert_eq!(items[..], full[..items.len()], "flip at {at}");
         }
     }
 

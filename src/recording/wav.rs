@@ -707,3 +707,43 @@ mod tests {
         );
     }
 }
+
+#[cfg(test)]
+mod sweep {
+    use super::*;
+    use crate::recording::test_util::bridge;
+
+    #[test]
+    fn damaged_wav_files_give_errors_not_panics() {
+        let dir = tempfile::tempdir_in("/dev/shm")
+            .or_else(|_| tempfile::tempdir())
+            .unwrap();
+        let mut w = WavWriter::create(dir.path(), Channel::Strain, &bridge()).unwrap();
+        w.write_batch(&SampleBatch {
+            t0_ns: 0,
+            period_ns: 1_000_000,
+            values: (0..20).map(f64::from).collect(),
+        })
+        .unwrap();
+        w.finish().unwrap();
+        let wav = dir.path().join("strain.wav");
+        let bytes = std::fs::read(&wav).unwrap();
+        let read = |b: &[u8]| {
+            std::fs::write(&wav, b).unwrap();
+            match WavReader::open(&wav, 7) {
+                Err(_) => 0,
+                Ok(r) => r.take(100).count(),
+            }
+        };
+        for cut in 0..bytes.len() {
+            read(&bytes[..cut]);
+        }
+        for at in 0..bytes.len() {
+            for x in [0x01u8, 0x80, 0xff] {
+                let mut d = bytes.clone();
+                d[at] ^= x;
+                read(&d);
+            }
+        }
+    }
+}
