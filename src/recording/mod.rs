@@ -4,9 +4,9 @@
 //! # MCAP layout
 //! A recording written by [`RecordingWriter`] is an MCAP file with zstd-compressed chunks:
 //! - the first record after the header is the metadata record `bridge`
-//!   ([`BridgeInfo::to_metadata`]), so a streaming reader knows the bridge before any message;
+//!   ([`BridgeInfo::to_metadata`](crate::signal::BridgeInfo::to_metadata)), so a streaming reader knows the bridge before any message;
 //! - the sample topics `/bridge/{id}/midspan/strain` and `/bridge/{id}/midspan/accel` carry
-//!   [`SampleBatch`]es as JSON (`message_encoding = "json"`, JSON Schema in [`schemas`]), with
+//!   [`SampleBatch`](crate::signal::SampleBatch)es as JSON (`message_encoding = "json"`, JSON Schema in [`schemas`]), with
 //!   `log_time = publish_time = t0_ns`; their channel metadata give `unit`, `sensor`, `rate_hz`
 //!   and `quantity`;
 //! - other topics (truth records, the truth time series, events, alerts) are JSON messages with
@@ -20,7 +20,7 @@
 //!
 //! # WAV export
 //! [`wav`] writes each sensor channel as a 32-bit float mono WAV plus a JSON sidecar, and reads
-//! them back as [`SampleBatch`]es.
+//! them back as [`SampleBatch`](crate::signal::SampleBatch)es.
 //!
 //! Errors from everything here are one enum, [`RecordingError`]; each names the file and, where
 //! it applies, the message index, topic and what was expected.
