@@ -30,7 +30,7 @@ pub mod schemas;
 pub mod wav;
 pub mod writer;
 
-pub use reader::{Item, Payload, RecordingReader};
+pub use reader::{Item, Payload, ReaderOptions, RecordingReader};
 pub use writer::{ChannelId, RecordingWriter, WriterOptions, WrittenSummary};
 
 use crate::signal::{Channel, MetadataError};
