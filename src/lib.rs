@@ -13,6 +13,7 @@
 //!   estimator are synchronous state machines; async lives only at the edges.
 //! - [`cli`]: one file per subcommand; only `main` turns results into exit codes.
 
+pub mod cli;
 pub mod recording;
 pub mod signal;
 pub mod vbi;

@@ -1,0 +1,81 @@
+//! The command layer: one file per subcommand, each with `run(args) -> Result<(), Failure>`.
+//! Only `main` turns a [`Failure`] into an exit code; `anyhow` is used here and nowhere below.
+//!
+//! Exit codes (documented in the README):
+//! - 0: success.
+//! - 1: bad input data (damaged or invalid recording, WIM file, samples): every valid result
+//!   before the fault was still written; the message names the file and record.
+//! - 2: usage or configuration error (flags, scenario or config file): nothing was run.
+//! - 3: internal error (a bug: please report it).
+
+pub mod simulate;
+
+use clap::{Parser, Subcommand};
+
+/// Exit code of a successful run.
+pub const EXIT_OK: i32 = 0;
+/// Exit code of bad input data.
+pub const EXIT_INPUT: i32 = 1;
+/// Exit code of a usage or configuration error.
+pub const EXIT_CONFIG: i32 = 2;
+/// Exit code of an internal error.
+pub const EXIT_INTERNAL: i32 = 3;
+
+/// A command's failure and the exit code it maps to.
+#[derive(Debug)]
+pub struct Failure {
+    /// Exit code.
+    pub code: i32,
+    /// What went wrong, with context.
+    pub error: anyhow::Error,
+}
+
+impl Failure {
+    /// Bad input data (exit 1).
+    pub fn input(error: impl Into<anyhow::Error>) -> Failure {
+        Failure {
+            code: EXIT_INPUT,
+            error: error.into(),
+        }
+    }
+    /// Usage or configuration error (exit 2).
+    pub fn config(error: impl Into<anyhow::Error>) -> Failure {
+        Failure {
+            code: EXIT_CONFIG,
+            error: error.into(),
+        }
+    }
+    /// Internal error (exit 3).
+    pub fn internal(error: impl Into<anyhow::Error>) -> Failure {
+        Failure {
+            code: EXIT_INTERNAL,
+            error: error.into(),
+        }
+    }
+}
+
+/// `daf`: per-vehicle dynamic amplification of bridges from midspan strain and acceleration.
+#[derive(Debug, Parser)]
+#[command(name = "daf", version, about, long_about = None)]
+pub struct Cli {
+    /// Log filter (e.g. `info`, `daf=debug`); also read from `RUST_LOG`.
+    #[arg(long, global = true, default_value = "warn")]
+    pub log: String,
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Simulate vehicles crossing a bridge and write a sensor recording with ground truth.
+    Simulate(simulate::Args),
+}
+
+/// Run the parsed command.
+pub fn dispatch(cli: Cli) -> Result<(), Failure> {
+    match cli.command {
+        Command::Simulate(a) => simulate::run(a),
+    }
+}
