@@ -262,7 +262,10 @@ impl CrossingSpec {
             road: RoadSpec::iso(super::road::RoadClass::A),
             seed,
             approach_m: APPROACH_M,
-            solver: SolverOptions::default(),
+            solver: SolverOptions {
+                dt_s: super::solver::auto_dt_s(span_m, speed_kmh / 3.6),
+                ..SolverOptions::default()
+            },
         })
     }
 }

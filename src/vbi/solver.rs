@@ -129,9 +129,19 @@ impl Default for SolverOptions {
     }
 }
 
-/// Default time step, s (passes the convergence test: halving it changes a BD7 DAF by
-/// well under 0.1 %; see docs/vbi.md).
+/// Largest default time step, s (passes the convergence test: halving it changes the BD7
+/// benchmark DAF on 30 m by 0.02 %; see docs/vbi.md).
 pub const DEFAULT_DT_S: f64 = 0.002;
+
+/// Default time step for a crossing of `span_m` at `speed_mps`: at most [`DEFAULT_DT_S`] and
+/// at most 1/400 of the span travelled per step. Short spans at high speed need the finer
+/// step: on a 10 m span at 120 km/h, 2 ms moves the peak moment by 0.4 % against 1 ms.
+pub fn auto_dt_s(span_m: f64, speed_mps: f64) -> f64 {
+    if !(span_m > 0.0 && speed_mps > 0.0) {
+        return DEFAULT_DT_S;
+    }
+    DEFAULT_DT_S.min(span_m / (400.0 * speed_mps))
+}
 
 /// Time histories of one simulation.
 #[derive(Debug, Clone, PartialEq)]
@@ -190,20 +200,42 @@ impl CrossingResult {
     pub fn t(&self, i: usize) -> f64 {
         i as f64 * self.dt_s
     }
-    /// Peak over samples `range` (all when `None`).
+    /// Peak over samples `range`. The instant of maximum total moment is refined between
+    /// samples by the parabola through the three samples around the largest one, and the
+    /// static moment and acceleration are interpolated linearly at that instant: without
+    /// it, Eq. 1.1 jumps by up to ~3 % on a 10 m span at 120 km/h when the sampled maximum
+    /// moves by one step, because the static moment changes fast there (docs/vbi.md).
     pub fn peak_in(&self, range: std::ops::Range<usize>) -> Option<Peak> {
         let range = range.start.min(self.len())..range.end.min(self.len());
         let i = range
             .clone()
             .max_by(|&a, &b| self.moment_nm[a].total_cmp(&self.moment_nm[b]))?;
-        let st = self.static_moment_nm[i];
+        let m = &self.moment_nm;
+        let (mut frac, mut m_peak) = (0.0, m[i]);
+        if i > range.start && i + 1 < range.end {
+            let (a, b, c) = (m[i - 1], m[i], m[i + 1]);
+            let den = a - 2.0 * b + c;
+            if den < 0.0 {
+                frac = (0.5 * (a - c) / den).clamp(-0.5, 0.5);
+                m_peak = b - 0.25 * (a - c) * frac;
+            }
+        }
+        let lerp = |x: &[f64]| -> f64 {
+            if frac >= 0.0 {
+                let j = (i + 1).min(x.len() - 1);
+                x[i] + frac * (x[j] - x[i])
+            } else {
+                x[i] + (-frac) * (x[i - 1] - x[i])
+            }
+        };
+        let st = lerp(&self.static_moment_nm);
         Some(Peak {
             index: i,
-            t_s: self.t(i),
-            total_moment_nm: self.moment_nm[i],
+            t_s: (i as f64 + frac) * self.dt_s,
+            total_moment_nm: m_peak,
             static_moment_nm: st,
-            daf: self.moment_nm[i] / st,
-            accel_mps2: self.accel_mps2[i],
+            daf: m_peak / st,
+            accel_mps2: lerp(&self.accel_mps2),
         })
     }
     /// Peak over the whole history.
