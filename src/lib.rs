@@ -13,5 +13,6 @@
 //!   estimator are synchronous state machines; async lives only at the edges.
 //! - [`cli`]: one file per subcommand; only `main` turns results into exit codes.
 
+pub mod agent;
 pub mod signal;
 pub mod vbi;
