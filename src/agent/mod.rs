@@ -17,6 +17,7 @@
 //! - [`pipeline`]: batches in, [`crate::signal::Event`]s out, with counters.
 
 pub mod config;
+pub mod filter;
 
 /// Conditions attached to an event (its `flags`, as snake_case strings).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
