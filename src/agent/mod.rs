@@ -16,6 +16,7 @@
 //! - [`estimate`]: Eq. 8.6/8.4/8.7 and the strain-only (B-WIM style) second estimate.
 //! - [`pipeline`]: batches in, [`crate::signal::Event`]s out, with counters.
 
+pub mod align;
 pub mod config;
 pub mod filter;
 
