@@ -158,7 +158,9 @@ impl BridgeInfo {
     /// From MCAP metadata; the error names the missing or unparsable key.
     pub fn from_metadata(m: &BTreeMap<String, String>) -> Result<Self, MetadataError> {
         let num = |k: &str| -> Result<f64, MetadataError> {
-            let s = m.get(k).ok_or_else(|| MetadataError::Missing(k.to_string()))?;
+            let s = m
+                .get(k)
+                .ok_or_else(|| MetadataError::Missing(k.to_string()))?;
             let v: f64 = s.trim().parse().map_err(|_| MetadataError::NotANumber {
                 key: k.to_string(),
                 value: s.clone(),
