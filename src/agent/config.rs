@@ -67,8 +67,11 @@ pub const DEFAULT_MIN_EVENT_DURATION_S: f64 = 0.1;
 pub const DEFAULT_MAX_EVENT_DURATION_S: f64 = 120.0;
 /// Default saturation limit of the strain channel, |µε|.
 pub const DEFAULT_SATURATION_LIMIT_UE: f64 = 3000.0;
-/// Default half-width of the least-squares parabola fitted around the peak, s.
-pub const DEFAULT_PEAK_FIT_HALF_WINDOW_S: f64 = 0.05;
+/// Default depth below the largest excess of the samples the peak parabola is fitted to,
+/// as a fraction of that excess.
+pub const DEFAULT_PEAK_FIT_DROP_FRACTION: f64 = 0.02;
+/// Default cap on the half-width of the peak parabola fit, s.
+pub const DEFAULT_PEAK_FIT_MAX_HALF_WINDOW_S: f64 = 0.25;
 /// Default low-pass cutoff of the hump analysis for multiple presence, Hz.
 pub const DEFAULT_HUMP_LOWPASS_HZ: f64 = 1.5;
 /// Default minimum separation of two humps to count as two vehicles, s.
@@ -101,9 +104,12 @@ pub struct DetectorConfig {
     pub max_event_duration_s: f64,
     /// |strain| at or above this is flagged `saturation`, µε (> threshold).
     pub saturation_limit_ue: f64,
-    /// Half-width of the least-squares parabola fitted around the largest sample to refine
-    /// the peak time and value, s (≥ 0; 0 means no refinement).
-    pub peak_fit_half_window_s: f64,
+    /// The peak time and value are refined by a least-squares parabola through the
+    /// contiguous samples around the largest excess that lie within this fraction of it
+    /// (0 ≤ fraction < 1; 0 means no refinement, the largest sample is the peak).
+    pub peak_fit_drop_fraction: f64,
+    /// Cap on the half-width of that fit, s (≥ 0).
+    pub peak_fit_max_half_window_s: f64,
     /// Cutoff of the zero-phase low-pass applied before looking for humps, Hz (> 0).
     /// Below the lowest DLS fn (2.62 Hz) so the bridge's own vibration makes no humps.
     pub multiple_presence_lowpass_hz: f64,
@@ -126,7 +132,8 @@ impl Default for DetectorConfig {
             min_event_duration_s: DEFAULT_MIN_EVENT_DURATION_S,
             max_event_duration_s: DEFAULT_MAX_EVENT_DURATION_S,
             saturation_limit_ue: DEFAULT_SATURATION_LIMIT_UE,
-            peak_fit_half_window_s: DEFAULT_PEAK_FIT_HALF_WINDOW_S,
+            peak_fit_drop_fraction: DEFAULT_PEAK_FIT_DROP_FRACTION,
+            peak_fit_max_half_window_s: DEFAULT_PEAK_FIT_MAX_HALF_WINDOW_S,
             multiple_presence_lowpass_hz: DEFAULT_HUMP_LOWPASS_HZ,
             multiple_presence_min_separation_s: DEFAULT_HUMP_MIN_SEPARATION_S,
             multiple_presence_valley_ratio: DEFAULT_HUMP_VALLEY_RATIO,
@@ -477,7 +484,16 @@ impl AgentConfig {
             d.saturation_limit_ue > d.threshold_ue,
             &format!("> detector.threshold_ue = {}", d.threshold_ue),
         );
-        c.non_negative("detector.peak_fit_half_window_s", d.peak_fit_half_window_s);
+        c.check(
+            "detector.peak_fit_drop_fraction",
+            d.peak_fit_drop_fraction,
+            (0.0..1.0).contains(&d.peak_fit_drop_fraction),
+            "in [0, 1)",
+        );
+        c.non_negative(
+            "detector.peak_fit_max_half_window_s",
+            d.peak_fit_max_half_window_s,
+        );
         c.positive(
             "detector.multiple_presence_lowpass_hz",
             d.multiple_presence_lowpass_hz,

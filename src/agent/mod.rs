@@ -18,6 +18,7 @@
 
 pub mod align;
 pub mod config;
+pub mod detect;
 pub mod filter;
 
 /// Conditions attached to an event (its `flags`, as snake_case strings).

@@ -1,0 +1,892 @@
+//! Strain event detector: finds each vehicle's passage in the midspan soffit strain (µε) and
+//! the instant and value of its maximum, which thesis Section 8.6 uses as the maximum total
+//! moment (Eq. 8.6, `M_total = E·I·ε/c`).
+//!
+//! # State machine (sample by sample)
+//! - **Idle**: an exponential baseline follows slow drift (temperature, zero offset):
+//!   `b ← b + α·(x − b)`, `α = max(1/n, 1 − exp(−Δt/τ))` (a running mean for the first
+//!   samples, so it settles quickly). It moves only while no event is open.
+//! - **Active**: opened when `x − b > threshold`; the last `pre_trigger_s` of samples are
+//!   taken into the event. It ends when `x − b < threshold·hysteresis` has held for
+//!   `hold_s` (end instant = first sample below).
+//! - **Post**: `post_trigger_s` more samples are kept; a new crossing of the threshold
+//!   re-opens the same event.
+//!
+//! # Peak
+//! The event's own baseline is a straight line from the mean of the first half of the
+//! pre-trigger window to the mean of the second half of the post-trigger window, so a linear
+//! drift does not bias the peak (falls back to the tracker value when a window is short).
+//! The peak is the largest `x − baseline(t)`, refined by a least-squares parabola through
+//! the contiguous samples within `peak_fit_drop_fraction` of it (symmetric window, recentred
+//! once). The refinement is kept because it helps: the test
+//! `peak_refinement_beats_the_largest_sample` shows the largest sample of a noisy flat top is
+//! several samples off the true maximum, the fitted vertex well within one.
+//!
+//! # Flags
+//! - `multiple_presence`: the event's excess strain, low-passed (zero-phase) at
+//!   `multiple_presence_lowpass_hz` (below the lowest DLS fn, so bridge vibration makes no
+//!   humps), has two humps above the threshold that are at least
+//!   `multiple_presence_min_separation_s` apart with a valley between them below
+//!   `multiple_presence_valley_ratio` × the smaller hump. The separation rule is what keeps
+//!   a BD7 on a 10 m span (one hump per axle group, ≈ 0.3–1 s apart at highway speed) from
+//!   being flagged; it cannot see two vehicles closer than that.
+//! - `saturation`: a sample with |x| ≥ `saturation_limit_ue`.
+//! - `gap`: two consecutive samples more than 1.5 periods apart inside the event.
+//! - `truncated`: the stream ended, or `max_event_duration_s` passed, with the event open.
+//!   After a forced close the baseline is re-seeded (a step in the zero is not a vehicle).
+//!
+//! Samples are stored as received and put on a uniform grid (`t0_ns + k·period_ns`, linear
+//! interpolation) when the event is emitted, so jitter and gaps do not break the filters.
+//!
+//! Non-finite samples and timestamps that do not increase are rejected with a
+//! [`DetectError`] and otherwise ignored.
+
+use super::config::DetectorConfig;
+use super::filter::Sos;
+use super::{s_to_ns, Flag, NS_PER_S};
+use crate::signal::SampleBatch;
+use std::collections::VecDeque;
+
+/// A strain sample the detector rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetectError {
+    /// NaN or ±inf.
+    #[error("strain sample at {t_ns} ns is not finite ({value})")]
+    NonFinite {
+        /// Sample time, ns.
+        t_ns: u64,
+        /// The value.
+        value: f64,
+    },
+    /// Timestamp not after the previous accepted one (backwards or duplicated).
+    #[error("strain sample at {t_ns} ns is not after the previous one at {last_ns} ns")]
+    NotIncreasing {
+        /// Sample time, ns.
+        t_ns: u64,
+        /// Last accepted sample time, ns.
+        last_ns: u64,
+    },
+    /// `t0 + i·period` overflows u64.
+    #[error("strain sample {index} of batch t0 = {t0_ns} ns (period {period_ns} ns) overflows the time range")]
+    TimeOutOfRange {
+        /// Batch start, ns.
+        t0_ns: u64,
+        /// Batch period, ns.
+        period_ns: u64,
+        /// Sample index in the batch.
+        index: usize,
+    },
+}
+
+/// One detected vehicle passage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectedEvent {
+    /// First kept sample (pre-trigger included), ns.
+    pub start_ns: u64,
+    /// Last kept sample (post-trigger included), ns.
+    pub end_ns: u64,
+    /// Instant of maximum excess strain, ns (refined, see the module doc).
+    pub peak_time_ns: u64,
+    /// Maximum of strain − baseline, µε.
+    pub peak_ue: f64,
+    /// Baseline at the peak instant, µε.
+    pub baseline_ue: f64,
+    /// Slope of the event baseline, µε/s (`baseline(t) = baseline_ue + slope·(t − peak)`).
+    pub baseline_slope_ue_per_s: f64,
+    /// The event's raw strain on a uniform grid, µε (pre/post-trigger included).
+    pub samples: Vec<f64>,
+    /// Time of `samples[0]`, ns.
+    pub t0_ns: u64,
+    /// Grid period of `samples`, ns.
+    pub period_ns: u64,
+    /// Conditions found (multiple presence, saturation, gap, truncated).
+    pub flags: Vec<Flag>,
+}
+
+impl DetectedEvent {
+    /// Baseline at `t_ns`, µε.
+    pub fn baseline_at(&self, t_ns: u64) -> f64 {
+        let dt_s = (t_ns as f64 - self.peak_time_ns as f64) / NS_PER_S;
+        self.baseline_ue + self.baseline_slope_ue_per_s * dt_s
+    }
+
+    /// `samples − baseline(t)`, µε.
+    pub fn excess(&self) -> Vec<f64> {
+        self.samples
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v - self.baseline_at(self.t0_ns + k as u64 * self.period_ns))
+            .collect()
+    }
+
+    /// Sample rate of `samples`, Hz.
+    pub fn rate_hz(&self) -> f64 {
+        NS_PER_S / self.period_ns as f64
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Pt {
+    t: u64,
+    v: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    Active,
+    Post { until: u64 },
+}
+
+#[derive(Debug, Clone)]
+struct Open {
+    pts: Vec<Pt>,
+    /// Tracker baseline frozen at the trigger.
+    b: f64,
+    trigger_ns: u64,
+    below_since: Option<u64>,
+    phase: Phase,
+}
+
+/// The detector. Feed it with [`Detector::push_batch`] or [`Detector::push_sample`].
+#[derive(Debug, Clone)]
+pub struct Detector {
+    cfg: DetectorConfig,
+    pre_ns: u64,
+    post_ns: u64,
+    hold_ns: u64,
+    min_ns: u64,
+    max_ns: u64,
+    baseline: Option<f64>,
+    n_baseline: u64,
+    last_t: Option<u64>,
+    period_ns: u64,
+    ring: VecDeque<Pt>,
+    open: Option<Open>,
+    discarded_short: u64,
+}
+
+impl Detector {
+    /// A detector with validated settings.
+    pub fn new(cfg: &DetectorConfig) -> Self {
+        Self {
+            cfg: cfg.clone(),
+            pre_ns: s_to_ns(cfg.pre_trigger_s),
+            post_ns: s_to_ns(cfg.post_trigger_s),
+            hold_ns: s_to_ns(cfg.hold_s),
+            min_ns: s_to_ns(cfg.min_event_duration_s),
+            max_ns: s_to_ns(cfg.max_event_duration_s),
+            baseline: None,
+            n_baseline: 0,
+            last_t: None,
+            period_ns: 0,
+            ring: VecDeque::new(),
+            open: None,
+            discarded_short: 0,
+        }
+    }
+
+    /// Excursions discarded as shorter than `min_event_duration_s`.
+    pub fn discarded_short(&self) -> u64 {
+        self.discarded_short
+    }
+
+    /// Whether an event is open.
+    pub fn is_open(&self) -> bool {
+        self.open.is_some()
+    }
+
+    /// Current tracker baseline, µε.
+    pub fn baseline_ue(&self) -> Option<f64> {
+        self.baseline
+    }
+
+    /// Feeds a batch; returns the events it completed and the rejected samples with their
+    /// index in the batch.
+    pub fn push_batch(
+        &mut self,
+        batch: &SampleBatch,
+    ) -> (Vec<DetectedEvent>, Vec<(usize, DetectError)>) {
+        let mut events = Vec::new();
+        let mut rejected = Vec::new();
+        for (i, &v) in batch.values.iter().enumerate() {
+            let r = match super::batch_time_ns(batch, i) {
+                Some(t) => self.push_sample(t, batch.period_ns, v),
+                None => Err(DetectError::TimeOutOfRange {
+                    t0_ns: batch.t0_ns,
+                    period_ns: batch.period_ns,
+                    index: i,
+                }),
+            };
+            match r {
+                Ok(Some(e)) => events.push(e),
+                Ok(None) => {}
+                Err(e) => rejected.push((i, e)),
+            }
+        }
+        (events, rejected)
+    }
+
+    /// Feeds one sample (`period_ns` is its batch's nominal period; 0 = keep the last).
+    pub fn push_sample(
+        &mut self,
+        t_ns: u64,
+        period_ns: u64,
+        value: f64,
+    ) -> Result<Option<DetectedEvent>, DetectError> {
+        if !value.is_finite() {
+            return Err(DetectError::NonFinite { t_ns, value });
+        }
+        if let Some(last_ns) = self.last_t {
+            if t_ns <= last_ns {
+                return Err(DetectError::NotIncreasing { t_ns, last_ns });
+            }
+        }
+        let dt_ns = self.last_t.map_or(0, |l| t_ns - l);
+        self.last_t = Some(t_ns);
+        if period_ns > 0 {
+            self.period_ns = period_ns;
+        }
+        let b = *self.baseline.get_or_insert(value);
+        let pt = Pt { t: t_ns, v: value };
+        self.ring.push_back(pt);
+        while self
+            .ring
+            .front()
+            .is_some_and(|p| p.t.saturating_add(self.pre_ns) < t_ns)
+        {
+            self.ring.pop_front();
+        }
+
+        let thr = self.cfg.threshold_ue;
+        let end_level = thr * self.cfg.hysteresis;
+        let Some(open) = self.open.as_mut() else {
+            if value - b > thr {
+                self.open = Some(Open {
+                    pts: self.ring.iter().copied().collect(),
+                    b,
+                    trigger_ns: t_ns,
+                    below_since: None,
+                    phase: Phase::Active,
+                });
+            } else {
+                self.n_baseline += 1;
+                let tau_ns = self.cfg.baseline_time_constant_s * NS_PER_S;
+                let alpha =
+                    (1.0 / self.n_baseline as f64).max(1.0 - (-(dt_ns as f64) / tau_ns).exp());
+                self.baseline = Some(b + alpha * (value - b));
+            }
+            return Ok(None);
+        };
+
+        open.pts.push(pt);
+        let excess = value - open.b;
+        match open.phase {
+            Phase::Active => {
+                if excess >= end_level {
+                    open.below_since = None;
+                } else {
+                    let since = *open.below_since.get_or_insert(t_ns);
+                    if t_ns - since >= self.hold_ns {
+                        open.phase = Phase::Post {
+                            until: since.saturating_add(self.post_ns).max(t_ns),
+                        };
+                    }
+                }
+            }
+            Phase::Post { .. } if excess > thr => {
+                open.phase = Phase::Active;
+                open.below_since = None;
+            }
+            Phase::Post { .. } => {}
+        }
+        let done = matches!(open.phase, Phase::Post { until } if t_ns >= until);
+        if done {
+            return Ok(self.close(false));
+        }
+        if t_ns - open.pts[0].t > self.max_ns {
+            let ev = self.close(true);
+            // Re-seed: whatever level the strain stepped to is the new zero.
+            self.baseline = Some(value);
+            self.n_baseline = 1;
+            self.ring.clear();
+            return Ok(ev);
+        }
+        Ok(None)
+    }
+
+    /// End of stream: the open event, if any, flagged `truncated` unless it had ended and
+    /// was only collecting post-trigger samples.
+    pub fn finish(&mut self) -> Option<DetectedEvent> {
+        let truncated = matches!(self.open.as_ref()?.phase, Phase::Active);
+        self.close(truncated)
+    }
+
+    fn close(&mut self, truncated: bool) -> Option<DetectedEvent> {
+        let open = self.open.take()?;
+        let last = *open.pts.last()?;
+        let above_until = open.below_since.unwrap_or(last.t);
+        if above_until.saturating_sub(open.trigger_ns) < self.min_ns {
+            self.discarded_short += 1;
+            return None;
+        }
+        // Re-seed the tracker with the level after the event (it was frozen during it).
+        let ev = build_event(
+            &self.cfg,
+            &open,
+            self.period_ns,
+            self.pre_ns,
+            self.post_ns,
+            truncated,
+        );
+        if !truncated {
+            if let Some(e) = &ev {
+                self.baseline = Some(e.baseline_at(e.end_ns));
+            }
+        }
+        ev
+    }
+}
+
+/// Mean time and value of the points with `lo ≤ t ≤ hi`, if there are at least 3.
+fn mean_level(pts: &[Pt], lo: u64, hi: u64) -> Option<(f64, f64)> {
+    let sel: Vec<&Pt> = pts.iter().filter(|p| p.t >= lo && p.t <= hi).collect();
+    if sel.len() < 3 {
+        return None;
+    }
+    let n = sel.len() as f64;
+    let t = sel.iter().map(|p| p.t as f64).sum::<f64>() / n;
+    let v = sel.iter().map(|p| p.v).sum::<f64>() / n;
+    Some((t, v))
+}
+
+fn build_event(
+    cfg: &DetectorConfig,
+    open: &Open,
+    nominal_period_ns: u64,
+    pre_ns: u64,
+    post_ns: u64,
+    truncated: bool,
+) -> Option<DetectedEvent> {
+    let pts = &open.pts;
+    let (first, last) = (*pts.first()?, *pts.last()?);
+    let mut flags = Vec::new();
+    let period_ns = if nominal_period_ns > 0 {
+        nominal_period_ns
+    } else {
+        // Unknown nominal period: the median spacing.
+        let mut d: Vec<u64> = pts.windows(2).map(|w| w[1].t - w[0].t).collect();
+        d.sort_unstable();
+        d.get(d.len() / 2).copied().unwrap_or(1).max(1)
+    };
+    if pts
+        .windows(2)
+        .any(|w| (w[1].t - w[0].t).saturating_mul(2) > period_ns.saturating_mul(3))
+    {
+        flags.push(Flag::Gap);
+    }
+    if pts.iter().any(|p| p.v.abs() >= cfg.saturation_limit_ue) {
+        flags.push(Flag::Saturation);
+    }
+    if truncated {
+        flags.push(Flag::Truncated);
+    }
+
+    // Uniform grid by linear interpolation between the received samples.
+    let n = ((last.t - first.t) / period_ns) as usize + 1;
+    let mut samples = Vec::with_capacity(n);
+    let mut j = 0;
+    for k in 0..n {
+        let t = first.t + k as u64 * period_ns;
+        while j + 1 < pts.len() && pts[j + 1].t <= t {
+            j += 1;
+        }
+        let (p0, p1) = (pts[j], pts[(j + 1).min(pts.len() - 1)]);
+        samples.push(if p1.t == p0.t || t <= p0.t {
+            p0.v
+        } else {
+            p0.v + (p1.v - p0.v) * (t - p0.t) as f64 / (p1.t - p0.t) as f64
+        });
+    }
+
+    // Event baseline: line from the early pre-trigger level to the late post-trigger level.
+    let pre = mean_level(pts, first.t, open.trigger_ns.saturating_sub(pre_ns / 2))
+        .filter(|_| open.trigger_ns - first.t >= pre_ns.saturating_sub(period_ns))
+        .unwrap_or((first.t as f64, open.b));
+    let post = match open.phase {
+        Phase::Post { .. } if !truncated => {
+            mean_level(pts, last.t.saturating_sub(post_ns / 2), last.t)
+        }
+        _ => None,
+    };
+    let slope_per_ns = match post {
+        Some((tb, vb)) if tb > pre.0 => (vb - pre.1) / (tb - pre.0),
+        _ => 0.0,
+    };
+    let base = |t: f64| pre.1 + slope_per_ns * (t - pre.0);
+    let excess: Vec<f64> = samples
+        .iter()
+        .enumerate()
+        .map(|(k, v)| v - base((first.t + k as u64 * period_ns) as f64))
+        .collect();
+
+    let kmax = (0..n).max_by(|&a, &b| excess[a].total_cmp(&excess[b]))?;
+    let max_half = (cfg.peak_fit_max_half_window_s * NS_PER_S / period_ns as f64) as usize;
+    let (kpeak, peak_ue) = refine_peak(&excess, kmax, cfg.peak_fit_drop_fraction, max_half)
+        .unwrap_or((kmax as f64, excess[kmax]));
+    let peak_time_ns = (first.t as f64 + kpeak * period_ns as f64).round() as u64;
+
+    if count_humps(cfg, &excess, period_ns) >= 2 {
+        flags.push(Flag::MultiplePresence);
+    }
+    flags.sort();
+    Some(DetectedEvent {
+        start_ns: first.t,
+        end_ns: last.t,
+        peak_time_ns,
+        peak_ue,
+        baseline_ue: base(peak_time_ns as f64),
+        baseline_slope_ue_per_s: slope_per_ns * NS_PER_S,
+        samples,
+        t0_ns: first.t,
+        period_ns,
+        flags,
+    })
+}
+
+/// Least-squares parabola through the samples around `kmax` within `drop·e[kmax]` of it
+/// (symmetric, at most `max_half` each side, at least one), recentred once on the vertex.
+/// Returns the vertex position (fractional index) and value, or `None` if the fit is not a
+/// maximum inside its window.
+pub fn refine_peak(e: &[f64], kmax: usize, drop: f64, max_half: usize) -> Option<(f64, f64)> {
+    if drop <= 0.0 || max_half == 0 || e.len() < 3 {
+        return None;
+    }
+    let floor = e[kmax] - drop * e[kmax].abs();
+    let mut centre = kmax;
+    let mut best = None;
+    for _ in 0..2 {
+        if centre == 0 || centre + 1 >= e.len() {
+            return best;
+        }
+        let mut left = 1;
+        while left < max_half && centre > left && e[centre - left - 1] >= floor {
+            left += 1;
+        }
+        let mut right = 1;
+        while right < max_half && centre + right + 1 < e.len() && e[centre + right + 1] >= floor {
+            right += 1;
+        }
+        let h = left.min(right) as i64;
+        let (mut s, mut sy) = ([0.0f64; 5], [0.0f64; 3]);
+        for x in -h..=h {
+            let y = e[(centre as i64 + x) as usize];
+            let xf = x as f64;
+            let mut p = 1.0;
+            for (i, si) in s.iter_mut().enumerate() {
+                *si += p;
+                if i < 3 {
+                    sy[i] += p * y;
+                }
+                p *= xf;
+            }
+        }
+        // Normal equations for y = c0 + c1·x + c2·x² (odd sums vanish: symmetric window).
+        let det = s[0] * s[4] - s[2] * s[2];
+        let c2 = (s[0] * sy[2] - s[2] * sy[0]) / det;
+        let c1 = sy[1] / s[2];
+        let c0 = (sy[0] * s[4] - s[2] * sy[2]) / det;
+        if c2.partial_cmp(&0.0) != Some(std::cmp::Ordering::Less) {
+            return best;
+        }
+        let xv = -c1 / (2.0 * c2);
+        if xv.abs() > h as f64 {
+            return best;
+        }
+        best = Some((centre as f64 + xv, c0 + c1 * xv + c2 * xv * xv));
+        let next = (centre as f64 + xv).round() as usize;
+        if next == centre {
+            break;
+        }
+        centre = next;
+    }
+    best
+}
+
+/// Number of distinct humps (see the module doc) in the excess strain.
+fn count_humps(cfg: &DetectorConfig, excess: &[f64], period_ns: u64) -> usize {
+    let fs = NS_PER_S / period_ns as f64;
+    let smooth = Sos::lowpass(4, cfg.multiple_presence_lowpass_hz, fs)
+        .and_then(|f| f.filtfilt(excess))
+        .unwrap_or_else(|_| excess.to_vec());
+    let min_sep = (cfg.multiple_presence_min_separation_s * fs).round() as usize;
+    let mut humps = 0;
+    // Current hump (index, height) and the lowest point since it.
+    let mut cur: Option<(usize, f64)> = None;
+    let mut valley = f64::INFINITY;
+    for k in 1..smooth.len().saturating_sub(1) {
+        let v = smooth[k];
+        valley = valley.min(v);
+        let is_max = v > smooth[k - 1] && v >= smooth[k + 1] && v > cfg.threshold_ue;
+        if !is_max {
+            continue;
+        }
+        match cur {
+            None => {
+                humps = 1;
+                cur = Some((k, v));
+            }
+            Some((kc, vc)) => {
+                let distinct =
+                    valley < cfg.multiple_presence_valley_ratio * vc.min(v) && k - kc >= min_sep;
+                if distinct {
+                    humps += 1;
+                    cur = Some((k, v));
+                } else if v > vc {
+                    cur = Some((k, v));
+                } else {
+                    continue;
+                }
+            }
+        }
+        valley = f64::INFINITY;
+    }
+    humps
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    use std::f64::consts::PI;
+
+    pub const T0: u64 = 1_700_000_000_000_000_000;
+    pub const STRAIN_PERIOD_NS: u64 = 10_000_000;
+
+    /// A half-sine hump of `amp_ue` centred at `centre_s` lasting `dur_s`.
+    #[derive(Debug, Clone, Copy)]
+    pub struct Hump {
+        pub centre_s: f64,
+        pub dur_s: f64,
+        pub amp_ue: f64,
+    }
+
+    impl Hump {
+        pub fn at(&self, t_s: f64) -> f64 {
+            let u = (t_s - self.centre_s) / self.dur_s + 0.5;
+            if (0.0..=1.0).contains(&u) {
+                self.amp_ue * (PI * u).sin()
+            } else {
+                0.0
+            }
+        }
+    }
+
+    /// Humps + linear drift + white noise at 100 Hz for `dur_s`, from T0.
+    pub fn strain_signal(humps: &[Hump], dur_s: f64, noise_ue: f64, seed: u64) -> Vec<f64> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let noise = Normal::new(0.0, noise_ue).unwrap();
+        let n = (dur_s * 100.0) as usize;
+        (0..n)
+            .map(|i| {
+                let t = i as f64 * 0.01;
+                let drift = 20.0 + 0.03 * t;
+                drift + humps.iter().map(|h| h.at(t)).sum::<f64>() + noise.sample(&mut rng)
+            })
+            .collect()
+    }
+
+    pub fn batches_of(values: &[f64], size: usize) -> Vec<SampleBatch> {
+        values
+            .chunks(size)
+            .enumerate()
+            .map(|(k, c)| SampleBatch {
+                t0_ns: T0 + (k * size) as u64 * STRAIN_PERIOD_NS,
+                period_ns: STRAIN_PERIOD_NS,
+                values: c.to_vec(),
+            })
+            .collect()
+    }
+
+    pub fn test_humps() -> Vec<Hump> {
+        vec![
+            Hump {
+                centre_s: 12.0,
+                dur_s: 2.0,
+                amp_ue: 100.0,
+            },
+            Hump {
+                centre_s: 25.337,
+                dur_s: 3.0,
+                amp_ue: 60.0,
+            },
+            Hump {
+                centre_s: 40.123,
+                dur_s: 1.5,
+                amp_ue: 150.0,
+            },
+            Hump {
+                centre_s: 55.5,
+                dur_s: 2.5,
+                amp_ue: 80.0,
+            },
+            Hump {
+                centre_s: 70.006,
+                dur_s: 1.2,
+                amp_ue: 200.0,
+            },
+        ]
+    }
+
+    fn run(cfg: &DetectorConfig, values: &[f64], size: usize) -> (Vec<DetectedEvent>, Detector) {
+        let mut d = Detector::new(cfg);
+        let mut out = Vec::new();
+        for b in batches_of(values, size) {
+            let (ev, rej) = d.push_batch(&b);
+            assert!(rej.is_empty());
+            out.extend(ev);
+        }
+        out.extend(d.finish());
+        (out, d)
+    }
+
+    fn t_s(t_ns: u64) -> f64 {
+        (t_ns - T0) as f64 / 1e9
+    }
+
+    #[test]
+    fn every_hump_is_detected_once_with_its_peak() {
+        let humps = test_humps();
+        let x = strain_signal(&humps, 85.0, 0.1, 7);
+        for size in [1, 17, 100] {
+            let (events, d) = run(&DetectorConfig::default(), &x, size);
+            assert_eq!(events.len(), humps.len(), "batch size {size}");
+            assert_eq!(d.discarded_short(), 0);
+            for (e, h) in events.iter().zip(&humps) {
+                // The event spans the hump, pre/post included, and nothing else.
+                assert!(t_s(e.start_ns) < h.centre_s - h.dur_s / 2.0);
+                assert!(t_s(e.end_ns) > h.centre_s + h.dur_s / 2.0);
+                let dt = (t_s(e.peak_time_ns) - h.centre_s).abs();
+                assert!(dt < 0.01, "peak time off by {dt} s for {h:?}");
+                assert!((e.peak_ue - h.amp_ue).abs() < 0.3, "{} vs {h:?}", e.peak_ue);
+                let drift = 20.0 + 0.03 * h.centre_s;
+                assert!((e.baseline_ue - drift).abs() < 0.1, "{}", e.baseline_ue);
+                assert!(e.flags.is_empty(), "{:?}", e.flags);
+                assert_eq!(e.period_ns, STRAIN_PERIOD_NS);
+                assert_eq!(
+                    e.samples.len() as u64,
+                    (e.end_ns - e.start_ns) / e.period_ns + 1
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn quiet_signal_with_drift_gives_no_event() {
+        let x = strain_signal(&[], 120.0, 1.0, 3);
+        let (events, d) = run(&DetectorConfig::default(), &x, 50);
+        assert!(events.is_empty());
+        assert_eq!(d.discarded_short(), 0);
+    }
+
+    #[test]
+    fn peak_refinement_beats_the_largest_sample() {
+        // Many flat-topped humps with noise: compare the largest sample with the vertex.
+        let (mut raw_err, mut fit_err, mut worst_fit) = (0.0, 0.0, 0.0f64);
+        let mut n = 0.0;
+        for seed in 0..20u64 {
+            let h = Hump {
+                centre_s: 10.0 + 0.00137 * seed as f64,
+                dur_s: 2.0 + 0.1 * seed as f64,
+                amp_ue: 60.0 + 5.0 * seed as f64,
+            };
+            let x = strain_signal(&[h], 20.0, 0.1, seed);
+            let mut cfg = DetectorConfig::default();
+            let (e, _) = run(&cfg, &x, 64);
+            cfg.peak_fit_drop_fraction = 0.0;
+            let (r, _) = run(&cfg, &x, 64);
+            let fe = (t_s(e[0].peak_time_ns) - h.centre_s).abs();
+            raw_err += (t_s(r[0].peak_time_ns) - h.centre_s).abs();
+            fit_err += fe;
+            worst_fit = worst_fit.max(fe);
+            n += 1.0;
+        }
+        let (raw_err, fit_err) = (raw_err / n, fit_err / n);
+        assert!(worst_fit < 0.01, "refined peak off by {worst_fit} s");
+        assert!(
+            fit_err < raw_err / 3.0,
+            "fit {fit_err} s vs raw {raw_err} s"
+        );
+        assert!(
+            raw_err > 0.01,
+            "raw {raw_err} s: the test would not show anything"
+        );
+    }
+
+    #[test]
+    fn refine_peak_on_an_exact_parabola_is_exact() {
+        let e: Vec<f64> = (0..21)
+            .map(|k| 10.0 - 0.1 * (k as f64 - 9.3).powi(2))
+            .collect();
+        let (k, v) = refine_peak(&e, 9, 0.05, 10).unwrap();
+        assert!((k - 9.3).abs() < 1e-9 && (v - 10.0).abs() < 1e-9);
+        assert_eq!(refine_peak(&e, 9, 0.0, 10), None);
+    }
+
+    #[test]
+    fn overlapping_vehicles_are_multiple_presence_but_axle_groups_are_not() {
+        let cfg = DetectorConfig::default();
+        // Two trucks 3.5 s apart, the bridge never unloads between them.
+        let two = [
+            Hump {
+                centre_s: 10.0,
+                dur_s: 4.0,
+                amp_ue: 80.0,
+            },
+            Hump {
+                centre_s: 13.5,
+                dur_s: 4.0,
+                amp_ue: 70.0,
+            },
+        ];
+        let (ev, _) = run(&cfg, &strain_signal(&two, 25.0, 0.2, 1), 10);
+        assert_eq!(ev.len(), 1);
+        assert!(
+            ev[0].flags.contains(&Flag::MultiplePresence),
+            "{:?}",
+            ev[0].flags
+        );
+        // A BD7 on a 10 m span at speed: one hump per axle group, 0.35 s apart, deep dips.
+        let bd7 = [
+            Hump {
+                centre_s: 10.0,
+                dur_s: 0.5,
+                amp_ue: 40.0,
+            },
+            Hump {
+                centre_s: 10.35,
+                dur_s: 0.5,
+                amp_ue: 90.0,
+            },
+            Hump {
+                centre_s: 10.8,
+                dur_s: 0.5,
+                amp_ue: 90.0,
+            },
+            Hump {
+                centre_s: 11.3,
+                dur_s: 0.5,
+                amp_ue: 90.0,
+            },
+        ];
+        let (ev, _) = run(&cfg, &strain_signal(&bd7, 25.0, 0.2, 2), 10);
+        assert_eq!(ev.len(), 1);
+        assert!(ev[0].flags.is_empty(), "{:?}", ev[0].flags);
+        // Two trucks far apart are two events, neither flagged.
+        let apart = [
+            Hump {
+                centre_s: 10.0,
+                dur_s: 2.0,
+                amp_ue: 80.0,
+            },
+            Hump {
+                centre_s: 16.0,
+                dur_s: 2.0,
+                amp_ue: 70.0,
+            },
+        ];
+        let (ev, _) = run(&cfg, &strain_signal(&apart, 25.0, 0.2, 3), 10);
+        assert_eq!(ev.len(), 2);
+        assert!(ev.iter().all(|e| e.flags.is_empty()));
+    }
+
+    #[test]
+    fn bad_samples_are_rejected_counted_and_flag_a_gap() {
+        let h = Hump {
+            centre_s: 5.0,
+            dur_s: 2.0,
+            amp_ue: 100.0,
+        };
+        let mut x = strain_signal(&[h], 10.0, 0.1, 4);
+        x[480] = f64::NAN;
+        x[481] = f64::INFINITY;
+        x[100] = f64::NEG_INFINITY;
+        let mut d = Detector::new(&DetectorConfig::default());
+        let mut events = Vec::new();
+        let mut rejected = Vec::new();
+        for b in batches_of(&x, 32) {
+            let (ev, rej) = d.push_batch(&b);
+            events.extend(ev);
+            rejected.extend(rej);
+        }
+        // Backwards and duplicated batches: rejected, no panic.
+        let back = SampleBatch {
+            t0_ns: T0,
+            period_ns: STRAIN_PERIOD_NS,
+            values: vec![1.0; 3],
+        };
+        let (ev, rej) = d.push_batch(&back);
+        assert!(ev.is_empty());
+        assert_eq!(rej.len(), 3);
+        assert!(matches!(
+            rej[0].1,
+            DetectError::NotIncreasing { t_ns: T0, .. }
+        ));
+        rejected.extend(rej);
+        let over = SampleBatch {
+            t0_ns: u64::MAX - 5,
+            period_ns: 10,
+            values: vec![0.0; 2],
+        };
+        let (_, rej) = d.push_batch(&over);
+        assert!(matches!(
+            rej[0].1,
+            DetectError::TimeOutOfRange { index: 1, .. }
+        ));
+        events.extend(d.finish());
+        assert_eq!(rejected.len(), 6);
+        assert_eq!(events.len(), 1);
+        assert_eq!(events[0].flags, vec![Flag::Gap]);
+        assert!((t_s(events[0].peak_time_ns) - 5.0).abs() < 0.01);
+    }
+
+    #[test]
+    fn saturation_and_truncation_are_flagged() {
+        let cfg = DetectorConfig {
+            saturation_limit_ue: 110.0,
+            ..Default::default()
+        };
+        // Stream ends at the top of the hump: truncated, and saturated.
+        let h = Hump {
+            centre_s: 5.0,
+            dur_s: 2.0,
+            amp_ue: 100.0,
+        };
+        let x = strain_signal(&[h], 5.0, 0.1, 5);
+        let (ev, _) = run(&cfg, &x, 25);
+        assert_eq!(ev.len(), 1);
+        assert_eq!(ev[0].flags, vec![Flag::Saturation, Flag::Truncated]);
+        // A step in the zero: force-closed at max duration, then the baseline follows.
+        let cfg = DetectorConfig {
+            max_event_duration_s: 5.0,
+            ..Default::default()
+        };
+        let x: Vec<f64> = (0..3000)
+            .map(|i| if i < 500 { 0.0 } else { 50.0 })
+            .collect();
+        let (ev, d) = run(&cfg, &x, 100);
+        assert_eq!(ev.len(), 1);
+        assert!(ev[0].flags.contains(&Flag::Truncated));
+        assert!((d.baseline_ue().unwrap() - 50.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn spikes_shorter_than_the_minimum_are_discarded() {
+        let mut x = vec![0.0; 1000];
+        x[500] = 80.0;
+        x[501] = 80.0;
+        let (ev, d) = run(&DetectorConfig::default(), &x, 100);
+        assert!(ev.is_empty());
+        assert_eq!(d.discarded_short(), 1);
+    }
+}
