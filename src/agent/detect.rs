@@ -195,6 +195,11 @@ impl Detector {
         self.open.is_some()
     }
 
+    /// Time of the last accepted sample, ns.
+    pub fn last_time_ns(&self) -> Option<u64> {
+        self.last_t
+    }
+
     /// Current tracker baseline, µε.
     pub fn baseline_ue(&self) -> Option<f64> {
         self.baseline

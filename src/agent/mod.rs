@@ -19,6 +19,7 @@
 pub mod align;
 pub mod config;
 pub mod detect;
+pub mod estimate;
 pub mod filter;
 
 /// Conditions attached to an event (its `flags`, as snake_case strings).

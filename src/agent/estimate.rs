@@ -1,0 +1,398 @@
+//! Per-event estimate of the dynamic amplification, thesis Section 8.6.
+//!
+//! - Total moment, Eq. 8.6 in the sign convention of DOMAIN.md §1:
+//!   `M_total = E·I·ε/c`, ε = peak excess strain (µε · 1e-6), c > 0 the neutral axis to
+//!   soffit gauge distance.
+//! - Dynamic moment, the Dynamic Load Signature Eq. 8.4: `M_dyn = a·(v̈ − b)/fn^k` with `v̈`
+//!   the midspan acceleration at the peak instant ([`DlsCoefficients::dynamic_moment_nm`]).
+//! - Static moment and DAF, Eq. 8.7: `M_static = M_total − M_dyn`,
+//!   `DAF = M_total/M_static`; no number when `M_static ≤ 0` (`static_moment_nonpositive`)
+//!   or below the configured minimum (`static_moment_below_min`), since it diverges as
+//!   `M_dyn → M_total`.
+//! - Envelope (Sections 8.4–8.6, DOMAIN.md §2): `fn_outside_envelope` when fn is outside
+//!   the fitted range (2.62–8.61 Hz by default); `accel_outside_envelope` when
+//!   |v̈| > 0.2 m/s² on a bridge with fn < 8 Hz. The result is still computed.
+//!
+//! Second estimate, `daf_strain_only`, B-WIM style (thesis Section 4.1, Vransko): the static
+//! strain is the event's excess strain low-passed with a zero-phase Butterworth at
+//! `strain_only_cutoff_factor · fn` (default 0.5·fn: the first mode is attenuated to
+//! |H|² = 1/(1 + 2^{2N}) ≈ 0.4 % for N = 4, while a vehicle's quasi-static influence-line
+//! response, which lasts about (L + vehicle length)/v ≥ 1 s, passes); then
+//! `DAF = max(strain)/max(low-passed strain)`.
+//!
+//! Optional acceleration filter: the acceleration over `±accel_filter_window_s` around the
+//! peak is filtered zero-phase (low-pass at a fixed cutoff, or band-pass
+//! `[low_factor·fn, high_factor·fn]`) before it is read at the peak instant.
+
+use super::align::{AccelHistory, AlignError};
+use super::config::{AccelFilter, EstimatorConfig};
+use super::detect::DetectedEvent;
+use super::filter::{FilterError, Sos};
+use super::{s_to_ns, Flag, NS_PER_S};
+use crate::signal::{BridgeInfo, DlsCoefficients};
+
+/// Why an input to the estimate could not be obtained.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EstimateError {
+    /// The acceleration at the peak could not be read.
+    #[error("acceleration at the peak {peak_time_ns} ns: {source}")]
+    Accel {
+        /// Peak instant, ns.
+        peak_time_ns: u64,
+        /// What the history said.
+        source: AlignError,
+    },
+    /// A filter could not be built or run.
+    #[error("{what} filter: {source}")]
+    Filter {
+        /// Which filter (`acceleration`, `static strain`).
+        what: &'static str,
+        /// The filter error.
+        source: FilterError,
+    },
+    /// The low-passed strain has no positive maximum.
+    #[error("static (low-passed) strain maximum {max_ue} µε is not positive")]
+    StaticStrainNonpositive {
+        /// Its maximum, µε.
+        max_ue: f64,
+    },
+}
+
+/// The numbers for one event.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimate {
+    /// Eq. 8.6, N·m.
+    pub total_moment_nm: f64,
+    /// Eq. 8.4, N·m (NaN without acceleration).
+    pub dynamic_moment_nm: f64,
+    /// `M_total − M_dyn`, N·m (NaN without acceleration).
+    pub static_moment_nm: f64,
+    /// Eq. 8.7, when defined.
+    pub daf: Option<f64>,
+    /// Strain-only (B-WIM style) DAF, when defined.
+    pub daf_strain_only: Option<f64>,
+    /// Flags raised by the estimate.
+    pub flags: Vec<Flag>,
+}
+
+/// Estimator for one bridge.
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    ei_nm2: f64,
+    gauge_c_m: f64,
+    fn_hz: f64,
+    dls: DlsCoefficients,
+    cfg: EstimatorConfig,
+}
+
+impl Estimator {
+    /// From a resolved bridge ([`super::config::AgentConfig::resolve_bridge`]: its `dls`
+    /// is the one in force; `None` means Eq. 8.4) and validated settings.
+    pub fn new(bridge: &BridgeInfo, cfg: &EstimatorConfig) -> Self {
+        Self {
+            ei_nm2: bridge.ei_nm2,
+            gauge_c_m: bridge.gauge_c_m,
+            fn_hz: bridge.fn_hz,
+            dls: bridge.dls.unwrap_or_default(),
+            cfg: cfg.clone(),
+        }
+    }
+
+    /// First natural frequency used, Hz.
+    pub fn fn_hz(&self) -> f64 {
+        self.fn_hz
+    }
+
+    /// Eq. 8.6: `M_total = E·I·ε/c`, N·m, for a strain in µε.
+    pub fn total_moment_nm(&self, strain_ue: f64) -> f64 {
+        self.ei_nm2 * strain_ue * 1e-6 / self.gauge_c_m
+    }
+
+    /// The acceleration must have arrived up to this instant before the event at
+    /// `peak_time_ns` can be estimated (the filter window when a filter is configured).
+    pub fn accel_needed_until_ns(&self, peak_time_ns: u64) -> u64 {
+        match self.cfg.accel_filter {
+            AccelFilter::None => peak_time_ns,
+            _ => peak_time_ns.saturating_add(s_to_ns(self.cfg.accel_filter_window_s)),
+        }
+    }
+
+    /// Midspan acceleration at `peak_time_ns`, filtered as configured, m/s².
+    pub fn accel_at(&self, hist: &AccelHistory, peak_time_ns: u64) -> Result<f64, EstimateError> {
+        let accel_err = |source| EstimateError::Accel {
+            peak_time_ns,
+            source,
+        };
+        let filter_err = |source| EstimateError::Filter {
+            what: "acceleration",
+            source,
+        };
+        let order = self.cfg.accel_filter_order;
+        let half = s_to_ns(self.cfg.accel_filter_window_s);
+        let w = match self.cfg.accel_filter {
+            AccelFilter::None => return hist.value_at(peak_time_ns).map_err(accel_err),
+            _ => hist
+                .window(
+                    peak_time_ns.saturating_sub(half),
+                    peak_time_ns.saturating_add(half),
+                    peak_time_ns,
+                )
+                .map_err(accel_err)?,
+        };
+        let fs = NS_PER_S / w.period_ns.max(1) as f64;
+        let sos = match self.cfg.accel_filter {
+            AccelFilter::Lowpass { cutoff_hz } => Sos::lowpass(order, cutoff_hz, fs),
+            AccelFilter::Bandpass {
+                low_factor,
+                high_factor,
+            } => Sos::bandpass(order, low_factor * self.fn_hz, high_factor * self.fn_hz, fs),
+            AccelFilter::None => unreachable!("handled above"),
+        }
+        .map_err(filter_err)?;
+        let y = sos.filtfilt(&w.values).map_err(filter_err)?;
+        // `window` guarantees the peak lies inside the kept samples.
+        let i = w.times_ns.partition_point(|&t| t < peak_time_ns);
+        if i < w.times_ns.len() && w.times_ns[i] == peak_time_ns {
+            return Ok(y[i]);
+        }
+        let (t0, t1) = (w.times_ns[i - 1], w.times_ns[i]);
+        let u = (peak_time_ns - t0) as f64 / (t1 - t0) as f64;
+        Ok(y[i - 1] + u * (y[i] - y[i - 1]))
+    }
+
+    /// Strain-only DAF: `max(strain)/max(low-passed strain)` (module doc).
+    pub fn daf_strain_only(&self, ev: &DetectedEvent) -> Result<f64, EstimateError> {
+        let sos = Sos::lowpass(
+            self.cfg.strain_only_filter_order,
+            self.cfg.strain_only_cutoff_factor * self.fn_hz,
+            ev.rate_hz(),
+        )
+        .and_then(|s| s.filtfilt(&ev.excess()))
+        .map_err(|source| EstimateError::Filter {
+            what: "static strain",
+            source,
+        })?;
+        let max_ue = sos.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if max_ue.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return Err(EstimateError::StaticStrainNonpositive { max_ue });
+        }
+        Ok(ev.peak_ue / max_ue)
+    }
+
+    /// Eq. 8.6, 8.4, 8.7 for an event whose peak acceleration is `accel_mps2` (`None`:
+    /// unavailable, flagged). The strain-only DAF is computed either way.
+    pub fn estimate(&self, ev: &DetectedEvent, accel_mps2: Option<f64>) -> Estimate {
+        let mut flags = Vec::new();
+        let c = &self.cfg;
+        if !(c.envelope_fn_min_hz..=c.envelope_fn_max_hz).contains(&self.fn_hz) {
+            flags.push(Flag::FnOutsideEnvelope);
+        }
+        let total = self.total_moment_nm(ev.peak_ue);
+        let (dynamic, stat, daf) = match accel_mps2 {
+            Some(a) => {
+                if self.fn_hz < c.envelope_accel_limit_below_fn_hz
+                    && a.abs() > c.envelope_accel_limit_mps2
+                {
+                    flags.push(Flag::AccelOutsideEnvelope);
+                }
+                let dynamic = self.dls.dynamic_moment_nm(a, self.fn_hz);
+                let stat = total - dynamic;
+                let daf = if stat.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+                    flags.push(Flag::StaticMomentNonpositive);
+                    None
+                } else if stat < c.min_static_moment_nm {
+                    flags.push(Flag::StaticMomentBelowMin);
+                    None
+                } else {
+                    Some(total / stat)
+                };
+                (dynamic, stat, daf)
+            }
+            None => {
+                flags.push(Flag::AccelUnavailable);
+                (f64::NAN, f64::NAN, None)
+            }
+        };
+        Estimate {
+            total_moment_nm: total,
+            dynamic_moment_nm: dynamic,
+            static_moment_nm: stat,
+            daf,
+            daf_strain_only: self.daf_strain_only(ev).ok(),
+            flags,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::detect::tests::{Hump, STRAIN_PERIOD_NS, T0};
+    use crate::signal::SampleBatch;
+    use std::f64::consts::PI;
+
+    fn bridge() -> BridgeInfo {
+        BridgeInfo {
+            id: "b1".into(),
+            span_m: 30.0,
+            ei_nm2: 7.9e10,
+            mass_per_m_kg: 21068.0,
+            fn_hz: 3.39,
+            damping_ratio: 0.03,
+            gauge_c_m: 1.1,
+            dls: None,
+        }
+    }
+
+    /// An event whose excess strain is `f(t)` on a 100 Hz grid over 10 s, peak given.
+    fn event(f: impl Fn(f64) -> f64, peak_ue: f64) -> DetectedEvent {
+        let samples: Vec<f64> = (0..1000).map(|k| f(k as f64 * 0.01)).collect();
+        DetectedEvent {
+            start_ns: T0,
+            end_ns: T0 + 999 * STRAIN_PERIOD_NS,
+            peak_time_ns: T0 + 5_000_000_000,
+            peak_ue,
+            baseline_ue: 0.0,
+            baseline_slope_ue_per_s: 0.0,
+            samples,
+            t0_ns: T0,
+            period_ns: STRAIN_PERIOD_NS,
+            flags: vec![],
+        }
+    }
+
+    #[test]
+    fn eq_8_6_and_8_7_by_hand() {
+        let est = Estimator::new(&bridge(), &EstimatorConfig::default());
+        // M_total = 7.9e10 · 100e-6 / 1.1 = 7 181 818.18 N·m
+        // M_dyn   = 1.81e7 · (0.05 + 0.0171) / 3.39² = 105 682.16 N·m
+        // DAF     = 7 181 818.18 / (7 181 818.18 − 105 682.16) = 1.014935
+        let e = est.estimate(&event(|_| 0.0, 100.0), Some(0.05));
+        assert!((e.total_moment_nm - 7_181_818.181818).abs() < 1e-3);
+        assert!((e.dynamic_moment_nm - 105_682.164269).abs() < 1e-3);
+        assert!((e.static_moment_nm - 7_076_136.017549).abs() < 1e-3);
+        assert!((e.daf.unwrap() - 1.014_935_010_3).abs() < 1e-9);
+        assert!(e.flags.is_empty(), "{:?}", e.flags);
+    }
+
+    #[test]
+    fn undefined_daf_and_envelope_are_flagged() {
+        let est = Estimator::new(&bridge(), &EstimatorConfig::default());
+        // 1 µε → 71 818 N·m total; a = 0.05 gives 105 682 N·m dynamic: static < 0.
+        let e = est.estimate(&event(|_| 0.0, 1.0), Some(0.05));
+        assert_eq!(e.daf, None);
+        assert_eq!(e.flags, vec![Flag::StaticMomentNonpositive]);
+        // 3 µε → 215 455 − 105 682 = 109 773 N·m > 0 but < 2e5 minimum.
+        let cfg = EstimatorConfig {
+            min_static_moment_nm: 2e5,
+            ..Default::default()
+        };
+        let e = Estimator::new(&bridge(), &cfg).estimate(&event(|_| 0.0, 3.0), Some(0.05));
+        assert_eq!(e.daf, None);
+        assert_eq!(e.flags, vec![Flag::StaticMomentBelowMin]);
+        // fn 3.39 < 8 Hz and |a| = 0.25 > 0.2.
+        let e = est.estimate(&event(|_| 0.0, 100.0), Some(-0.25));
+        assert_eq!(e.flags, vec![Flag::AccelOutsideEnvelope]);
+        assert!(e.daf.is_some());
+        // fn 9 Hz: outside the fitted range, and the accel limit no longer applies.
+        let mut b = bridge();
+        b.fn_hz = 9.0;
+        let e = Estimator::new(&b, &EstimatorConfig::default())
+            .estimate(&event(|_| 0.0, 100.0), Some(0.25));
+        assert_eq!(e.flags, vec![Flag::FnOutsideEnvelope]);
+        // No acceleration.
+        let e = est.estimate(&event(|_| 0.0, 100.0), None);
+        assert_eq!(e.flags, vec![Flag::AccelUnavailable]);
+        assert!(e.daf.is_none() && e.dynamic_moment_nm.is_nan());
+    }
+
+    #[test]
+    fn dls_from_the_bridge_is_used() {
+        let mut b = bridge();
+        b.dls = Some(DlsCoefficients {
+            a: 2.0e7,
+            b: 0.0,
+            exponent: 2.0,
+        });
+        let e = Estimator::new(&b, &EstimatorConfig::default())
+            .estimate(&event(|_| 0.0, 100.0), Some(0.05));
+        assert!((e.dynamic_moment_nm - 2.0e7 * 0.05 / (3.39f64 * 3.39)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn strain_only_daf_recovers_the_dynamic_increment() {
+        let est = Estimator::new(&bridge(), &EstimatorConfig::default());
+        let fn_hz = 3.39;
+        let h = Hump {
+            centre_s: 5.0,
+            dur_s: 3.0,
+            amp_ue: 100.0,
+        };
+        // Quasi-static hump alone: DAF ≈ 1 (the low-pass barely touches it).
+        let ev = event(|t| h.at(t), 100.0);
+        let d = est.daf_strain_only(&ev).unwrap();
+        assert!((d - 1.0).abs() < 0.005, "{d}");
+        // Plus a 6 µε first-mode oscillation with a crest at the peak: DAF ≈ 1.06.
+        let ev = event(
+            |t| h.at(t) + 6.0 * (2.0 * PI * fn_hz * (t - 5.0)).cos() * h.at(t) / 100.0,
+            106.0,
+        );
+        let d = est.daf_strain_only(&ev).unwrap();
+        assert!((d - 1.06).abs() < 0.005, "{d}");
+        // Nothing positive to divide by.
+        let ev = event(|_| -1.0, 0.0);
+        assert!(matches!(
+            est.daf_strain_only(&ev),
+            Err(EstimateError::StaticStrainNonpositive { .. })
+        ));
+    }
+
+    #[test]
+    fn accel_filter_reads_the_band_it_keeps() {
+        // 200 Hz acceleration: 0.05 at fn = 3.39 Hz plus 0.02 at 40 Hz plus 0.01 offset.
+        let a =
+            |t: f64| 0.05 * (2.0 * PI * 3.39 * t).sin() + 0.02 * (2.0 * PI * 40.0 * t).sin() + 0.01;
+        let mut hist = AccelHistory::new(0, 60.0, 100_000);
+        hist.push_batch(&SampleBatch {
+            t0_ns: T0,
+            period_ns: 5_000_000,
+            values: (0..4000).map(|k| a(k as f64 * 0.005)).collect(),
+        });
+        let peak = T0 + 10_001_000_000;
+        let t = 10.001;
+        let raw = Estimator::new(&bridge(), &EstimatorConfig::default());
+        // Unfiltered: the linear interpolation between the samples at 10.000 and 10.005 s.
+        let want = a(10.0) + 0.2 * (a(10.005) - a(10.0));
+        assert!((raw.accel_at(&hist, peak).unwrap() - want).abs() < 1e-12);
+        assert_eq!(raw.accel_needed_until_ns(peak), peak);
+        let lp = Estimator::new(
+            &bridge(),
+            &EstimatorConfig {
+                accel_filter: AccelFilter::Lowpass { cutoff_hz: 15.0 },
+                ..Default::default()
+            },
+        );
+        assert_eq!(lp.accel_needed_until_ns(peak), peak + 5_000_000_000);
+        let want = 0.05 * (2.0 * PI * 3.39 * t).sin() + 0.01;
+        assert!((lp.accel_at(&hist, peak).unwrap() - want).abs() < 1e-3);
+        let bp = Estimator::new(
+            &bridge(),
+            &EstimatorConfig {
+                accel_filter: AccelFilter::Bandpass {
+                    low_factor: 0.5,
+                    high_factor: 2.0,
+                },
+                ..Default::default()
+            },
+        );
+        // Band-pass around fn also removes the offset; the fn component passes at
+        // |H|² ≈ 0.99 (both edges a factor 2 away).
+        let want = 0.05 * (2.0 * PI * 3.39 * t).sin();
+        assert!((bp.accel_at(&hist, peak).unwrap() - want).abs() < 2e-3);
+        // A window reaching past the data is still read (clipped); a peak past it is not.
+        assert!(matches!(
+            lp.accel_at(&hist, T0 + 30_000_000_000),
+            Err(EstimateError::Accel { .. })
+        ));
+    }
+}
