@@ -21,6 +21,7 @@ pub mod config;
 pub mod detect;
 pub mod estimate;
 pub mod filter;
+pub mod pipeline;
 
 /// Conditions attached to an event (its `flags`, as snake_case strings).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]

@@ -1,0 +1,576 @@
+//! The synchronous core of the agent: strain and acceleration batches in, one
+//! [`Event`] per detected vehicle out (thesis Section 8.6, Fig. 8.9: strain → instant of
+//! maximum total moment → acceleration at that instant → DLS → DAF).
+//!
+//! Data flow: strain batches go to the [`Detector`]; each detected event waits in a queue
+//! until the [`AccelHistory`] has data up to the instant the [`Estimator`] needs (the peak,
+//! or the peak plus the filter window). Events leave in detection order with increasing
+//! `event_id`. An event whose acceleration has not arrived when the strain stream is
+//! `accel_wait_s` past that instant, or that can no longer be read (evicted, gap), is
+//! emitted with flag `accel_unavailable` and no DAF, so a dead accelerometer never stalls
+//! the strain results. [`Pipeline::finish`] flushes everything at the end of a stream; an
+//! event still open then carries `truncated`.
+//!
+//! Rejected samples (non-finite, timestamps backwards or duplicated, time overflow) are
+//! counted per channel and reason in [`Counters`], the most recent ones kept with their
+//! place (channel, batch t0, index) for the status report; processing goes on.
+
+use super::align::{AccelHistory, AlignError};
+use super::config::{AgentConfig, ConfigError};
+use super::detect::{DetectError, DetectedEvent, Detector};
+use super::estimate::Estimator;
+use super::{s_to_ns, Flag};
+use crate::signal::{BridgeInfo, Channel, Event, SampleBatch};
+use serde::Serialize;
+use std::collections::VecDeque;
+
+/// How many recent rejections are kept for reporting.
+pub const RECENT_REJECTIONS: usize = 32;
+
+/// Why a pipeline cannot start, or a sample it rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PipelineError {
+    /// The configuration (or the resolved bridge) is invalid; every error is listed.
+    #[error("invalid configuration:\n{}", .0.iter().map(|e| format!("  {e}")).collect::<Vec<_>>().join("\n"))]
+    Config(Vec<ConfigError>),
+    /// A strain sample was rejected.
+    #[error("strain batch t0 = {batch_t0_ns} ns, sample {index}: {source}")]
+    Strain {
+        /// The batch's `t0_ns`.
+        batch_t0_ns: u64,
+        /// Index in the batch.
+        index: usize,
+        /// The detector's reason.
+        source: DetectError,
+    },
+    /// An acceleration sample was rejected.
+    #[error("acceleration batch t0 = {batch_t0_ns} ns, sample {index}: {source}")]
+    Accel {
+        /// The batch's `t0_ns`.
+        batch_t0_ns: u64,
+        /// Index in the batch.
+        index: usize,
+        /// The history's reason.
+        source: AlignError,
+    },
+}
+
+/// Rejected samples of one channel by reason.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Rejections {
+    /// NaN or ±inf.
+    pub non_finite: u64,
+    /// Timestamp backwards or duplicated.
+    pub not_increasing: u64,
+    /// Timestamp outside the u64 ns range (overflow, or negative after the clock offset).
+    pub time_out_of_range: u64,
+}
+
+impl Rejections {
+    /// All rejected samples.
+    pub fn total(&self) -> u64 {
+        self.non_finite + self.not_increasing + self.time_out_of_range
+    }
+}
+
+/// Health counters (for `bridge/{id}/daf/status`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Counters {
+    /// Strain samples received (accepted or not).
+    pub strain_samples_in: u64,
+    /// Acceleration samples received (accepted or not).
+    pub accel_samples_in: u64,
+    /// Strain samples rejected.
+    pub strain_rejected: Rejections,
+    /// Acceleration samples rejected.
+    pub accel_rejected: Rejections,
+    /// Events the detector produced.
+    pub events_detected: u64,
+    /// Excursions discarded as shorter than `min_event_duration_s`.
+    pub events_discarded_short: u64,
+    /// Events emitted.
+    pub events_emitted: u64,
+    /// Events emitted without acceleration (`accel_unavailable`).
+    pub events_without_accel: u64,
+    /// Events over the alert threshold.
+    pub events_over_alert: u64,
+}
+
+/// The agent's synchronous core for one bridge.
+#[derive(Debug, Clone)]
+pub struct Pipeline {
+    bridge: BridgeInfo,
+    detector: Detector,
+    accel: AccelHistory,
+    estimator: Estimator,
+    alert_threshold_daf: f64,
+    accel_wait_ns: u64,
+    pending: VecDeque<DetectedEvent>,
+    next_event_id: u64,
+    counters: Counters,
+    recent: VecDeque<PipelineError>,
+}
+
+impl Pipeline {
+    /// Validates the configuration and the bridge (recording values with overrides).
+    pub fn new(cfg: AgentConfig, bridge: BridgeInfo) -> Result<Self, PipelineError> {
+        let mut errs = cfg.validate().err().unwrap_or_default();
+        let resolved = cfg.resolve_bridge(&bridge);
+        let bridge = match resolved {
+            Ok(b) if errs.is_empty() => b,
+            Ok(_) => return Err(PipelineError::Config(errs)),
+            Err(e) => {
+                errs.extend(e);
+                return Err(PipelineError::Config(errs));
+            }
+        };
+        Ok(Self {
+            detector: Detector::new(&cfg.detector),
+            accel: AccelHistory::new(
+                cfg.align.accel_clock_offset_ns,
+                cfg.align.accel_history_s,
+                cfg.align.accel_max_samples,
+            ),
+            estimator: Estimator::new(&bridge, &cfg.estimator),
+            alert_threshold_daf: cfg.alert.threshold_daf(bridge.span_m),
+            accel_wait_ns: s_to_ns(cfg.pipeline.accel_wait_s),
+            pending: VecDeque::new(),
+            next_event_id: cfg.pipeline.first_event_id,
+            counters: Counters::default(),
+            recent: VecDeque::new(),
+            bridge,
+        })
+    }
+
+    /// The bridge in use (recording + overrides, DLS coefficients in force).
+    pub fn bridge(&self) -> &BridgeInfo {
+        &self.bridge
+    }
+
+    /// DAF above which an event is flagged `over_alert_threshold`.
+    pub fn alert_threshold_daf(&self) -> f64 {
+        self.alert_threshold_daf
+    }
+
+    /// Health counters.
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// The most recent rejections (at most [`RECENT_REJECTIONS`]), oldest first.
+    pub fn recent_rejections(&self) -> impl Iterator<Item = &PipelineError> {
+        self.recent.iter()
+    }
+
+    /// Events detected but waiting for acceleration.
+    pub fn pending_events(&self) -> usize {
+        self.pending.len()
+    }
+
+    /// Feeds one batch; returns the events completed whose acceleration is available
+    /// (or given up on, see the module doc).
+    pub fn push(&mut self, channel: Channel, batch: &SampleBatch) -> Vec<Event> {
+        let n = batch.values.len() as u64;
+        match channel {
+            Channel::Strain => {
+                self.counters.strain_samples_in += n;
+                let (events, rejected) = self.detector.push_batch(batch);
+                for (index, source) in rejected {
+                    let r = &mut self.counters.strain_rejected;
+                    match source {
+                        DetectError::NonFinite { .. } => r.non_finite += 1,
+                        DetectError::NotIncreasing { .. } => r.not_increasing += 1,
+                        DetectError::TimeOutOfRange { .. } => r.time_out_of_range += 1,
+                    }
+                    self.record(PipelineError::Strain {
+                        batch_t0_ns: batch.t0_ns,
+                        index,
+                        source,
+                    });
+                }
+                self.queue(events);
+            }
+            Channel::Accel => {
+                self.counters.accel_samples_in += n;
+                for (index, source) in self.accel.push_batch(batch) {
+                    let r = &mut self.counters.accel_rejected;
+                    match source {
+                        AlignError::NonFinite { .. } => r.non_finite += 1,
+                        AlignError::NotIncreasing { .. } => r.not_increasing += 1,
+                        _ => r.time_out_of_range += 1,
+                    }
+                    self.record(PipelineError::Accel {
+                        batch_t0_ns: batch.t0_ns,
+                        index,
+                        source,
+                    });
+                }
+            }
+        }
+        self.drain(false)
+    }
+
+    /// End of stream: closes an open event (flag `truncated`) and emits every waiting
+    /// event, with the acceleration there is.
+    pub fn finish(&mut self) -> Vec<Event> {
+        let last = self.detector.finish();
+        self.queue(last.into_iter().collect());
+        self.drain(true)
+    }
+
+    fn record(&mut self, e: PipelineError) {
+        tracing::debug!(error = %e, "sample rejected");
+        if self.recent.len() == RECENT_REJECTIONS {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(e);
+    }
+
+    fn queue(&mut self, events: Vec<DetectedEvent>) {
+        self.counters.events_detected += events.len() as u64;
+        self.counters.events_discarded_short = self.detector.discarded_short();
+        self.pending.extend(events);
+    }
+
+    fn drain(&mut self, end_of_stream: bool) -> Vec<Event> {
+        let mut out = Vec::new();
+        while let Some(ev) = self.pending.front() {
+            let need = self.estimator.accel_needed_until_ns(ev.peak_time_ns);
+            let waited_long_enough = self
+                .detector
+                .last_time_ns()
+                .is_some_and(|t| t >= need.saturating_add(self.accel_wait_ns));
+            if !(end_of_stream || waited_long_enough || self.accel.covers(need)) {
+                break;
+            }
+            let accel = self
+                .estimator
+                .accel_at(&self.accel, ev.peak_time_ns)
+                .map_err(|e| {
+                    tracing::debug!(peak_time_ns = ev.peak_time_ns, error = %e, "no acceleration at the peak");
+                })
+                .ok();
+            let ev = self.pending.pop_front().expect("front exists");
+            out.push(self.emit(ev, accel));
+        }
+        out
+    }
+
+    fn emit(&mut self, ev: DetectedEvent, accel: Option<f64>) -> Event {
+        let est = self.estimator.estimate(&ev, accel);
+        let mut flags: Vec<Flag> = ev.flags.iter().chain(&est.flags).copied().collect();
+        if est.daf.is_some_and(|d| d > self.alert_threshold_daf) {
+            flags.push(Flag::OverAlertThreshold);
+            self.counters.events_over_alert += 1;
+        }
+        flags.sort();
+        flags.dedup();
+        if accel.is_none() {
+            self.counters.events_without_accel += 1;
+        }
+        self.counters.events_emitted += 1;
+        let event_id = self.next_event_id;
+        self.next_event_id += 1;
+        Event {
+            bridge: self.bridge.id.clone(),
+            event_id,
+            start_time_ns: ev.start_ns,
+            end_time_ns: ev.end_ns,
+            peak_time_ns: ev.peak_time_ns,
+            strain_peak_ue: ev.peak_ue,
+            baseline_ue: ev.baseline_ue,
+            accel_at_peak_mps2: accel.unwrap_or(f64::NAN),
+            total_moment_nm: est.total_moment_nm,
+            dynamic_moment_nm: est.dynamic_moment_nm,
+            static_moment_nm: est.static_moment_nm,
+            daf: est.daf,
+            daf_strain_only: est.daf_strain_only,
+            fn_hz: self.estimator.fn_hz(),
+            estimator: "dls".into(),
+            flags: flags.iter().map(|f| f.as_str().to_string()).collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::config::AlertRule;
+    use crate::agent::detect::tests::{batches_of, strain_signal, test_humps, T0};
+    use std::f64::consts::PI;
+
+    fn bridge() -> BridgeInfo {
+        BridgeInfo {
+            id: "b1".into(),
+            span_m: 30.0,
+            ei_nm2: 7.9e10,
+            mass_per_m_kg: 21068.0,
+            fn_hz: 3.39,
+            damping_ratio: 0.03,
+            gauge_c_m: 1.1,
+            dls: None,
+        }
+    }
+
+    /// Analytic acceleration on the strain clock, m/s².
+    fn accel(t_s: f64) -> f64 {
+        0.04 * (2.0 * PI * 3.39 * t_s + 0.7).sin() + 0.01 * (2.0 * PI * 11.0 * t_s).sin()
+    }
+
+    const ACCEL_PERIOD_NS: u64 = 5_000_000;
+
+    /// 200 Hz acceleration batches of `size`, stamped by a clock `offset_ns` ahead.
+    fn accel_batches(dur_s: f64, size: usize, offset_ns: i64) -> Vec<SampleBatch> {
+        let n = (dur_s * 200.0) as usize;
+        let v: Vec<f64> = (0..n).map(|i| accel(i as f64 * 0.005)).collect();
+        v.chunks(size)
+            .enumerate()
+            .map(|(k, c)| SampleBatch {
+                t0_ns: (T0 as i128
+                    + offset_ns as i128
+                    + (k * size) as i128 * ACCEL_PERIOD_NS as i128) as u64,
+                period_ns: ACCEL_PERIOD_NS,
+                values: c.to_vec(),
+            })
+            .collect()
+    }
+
+    /// Interleaves strain and accel batches by time, the accel `lag_s` behind.
+    fn run(
+        p: &mut Pipeline,
+        strain: &[SampleBatch],
+        accel: &[SampleBatch],
+        lag_s: f64,
+    ) -> Vec<Event> {
+        let lag_ns = (lag_s * 1e9) as u64;
+        let mut out = Vec::new();
+        let (mut i, mut j) = (0, 0);
+        while i < strain.len() || j < accel.len() {
+            let take_strain = j >= accel.len()
+                || (i < strain.len() && strain[i].t0_ns + lag_ns <= accel[j].t0_ns);
+            if take_strain {
+                out.extend(p.push(Channel::Strain, &strain[i]));
+                i += 1;
+            } else {
+                out.extend(p.push(Channel::Accel, &accel[j]));
+                j += 1;
+            }
+        }
+        out.extend(p.finish());
+        out
+    }
+
+    fn t_s(t_ns: u64) -> f64 {
+        (t_ns - T0) as f64 / 1e9
+    }
+
+    #[test]
+    fn end_to_end_humps_with_aligned_acceleration() {
+        let humps = test_humps();
+        let x = strain_signal(&humps, 85.0, 0.1, 11);
+        for (ssize, asize, offset_ns, lag_s) in [
+            (10, 20, 0i64, 0.0),
+            (1, 7, 25_000_000, 2.0),
+            (100, 333, -12_345_678, -1.0),
+            (64, 1, 1_000_000_000, 5.0),
+        ] {
+            let mut cfg = AgentConfig::default();
+            cfg.align.accel_clock_offset_ns = offset_ns;
+            cfg.pipeline.first_event_id = 1000;
+            let mut p = Pipeline::new(cfg, bridge()).unwrap();
+            let strain = batches_of(&x, ssize);
+            let acc = accel_batches(85.0, asize, offset_ns);
+            let events = run(&mut p, &strain, &acc, lag_s);
+            let case = format!("strain {ssize}, accel {asize}, offset {offset_ns}, lag {lag_s}");
+            assert_eq!(events.len(), humps.len(), "{case}");
+            for (k, (e, h)) in events.iter().zip(&humps).enumerate() {
+                assert_eq!(e.event_id, 1000 + k as u64, "{case}");
+                assert_eq!(e.bridge, "b1");
+                assert!((t_s(e.peak_time_ns) - h.centre_s).abs() < 0.01, "{case}");
+                let want = accel(t_s(e.peak_time_ns));
+                assert!(
+                    (e.accel_at_peak_mps2 - want).abs() < 1e-3,
+                    "{case}: {} vs {want}",
+                    e.accel_at_peak_mps2
+                );
+                // Eq. 8.6 / 8.4 / 8.7 on the event's own numbers.
+                let total = 7.9e10 * e.strain_peak_ue * 1e-6 / 1.1;
+                let dynamic = 1.81e7 * (e.accel_at_peak_mps2 + 0.0171) / (3.39f64 * 3.39);
+                assert!((e.total_moment_nm - total).abs() < 1e-6 * total);
+                assert!((e.dynamic_moment_nm - dynamic).abs() < 1e-6);
+                let daf = e.daf.unwrap();
+                assert!((daf - total / (total - dynamic)).abs() < 1e-12);
+                assert!((e.daf_strain_only.unwrap() - 1.0).abs() < 0.02);
+                assert!(e.flags.is_empty(), "{case}: {:?}", e.flags);
+                assert_eq!(e.estimator, "dls");
+                assert_eq!(e.fn_hz, 3.39);
+            }
+            let c = p.counters();
+            assert_eq!(c.strain_samples_in, 8500);
+            assert_eq!(c.accel_samples_in, 17000);
+            assert_eq!(c.events_emitted, 5);
+            assert_eq!(c.events_detected, 5);
+            assert_eq!(c.strain_rejected.total() + c.accel_rejected.total(), 0);
+        }
+    }
+
+    #[test]
+    fn events_wait_for_acceleration_then_give_up_after_the_wait() {
+        let humps = test_humps();
+        let x = strain_signal(&humps, 85.0, 0.1, 12);
+        let mut p = Pipeline::new(AgentConfig::default(), bridge()).unwrap();
+        // Acceleration only for the first 30 s, all of it up front.
+        for b in accel_batches(30.0, 200, 0) {
+            assert!(p.push(Channel::Accel, &b).is_empty());
+        }
+        let mut got = Vec::new();
+        for b in batches_of(&x, 50) {
+            let ev = p.push(Channel::Strain, &b);
+            for e in &ev {
+                // Events after 30 s come out only once the strain is 10 s past their peak.
+                let now = t_s(b.t0_ns + 49 * 10_000_000);
+                if t_s(e.peak_time_ns) > 30.0 {
+                    assert!(now >= t_s(e.peak_time_ns) + 10.0, "emitted early at {now}");
+                }
+            }
+            got.extend(ev);
+        }
+        got.extend(p.finish());
+        assert_eq!(got.len(), 5);
+        for e in &got {
+            let late = t_s(e.peak_time_ns) > 30.0;
+            assert_eq!(e.flags.contains(&"accel_unavailable".to_string()), late);
+            assert_eq!(e.daf.is_none(), late);
+            assert_eq!(e.accel_at_peak_mps2.is_nan(), late);
+            assert!(e.daf_strain_only.is_some());
+        }
+        assert_eq!(p.counters().events_without_accel, 3);
+    }
+
+    #[test]
+    fn end_of_stream_flushes_open_and_waiting_events() {
+        // The stream stops at the top of the last hump; accel stops earlier still.
+        let humps = test_humps();
+        let x = strain_signal(&humps, 70.0, 0.1, 13);
+        let mut cfg = AgentConfig::default();
+        cfg.pipeline.accel_wait_s = 20.0;
+        let mut p = Pipeline::new(cfg, bridge()).unwrap();
+        let strain = batches_of(&x, 25);
+        let acc = accel_batches(45.0, 40, 0);
+        let mut events = Vec::new();
+        for b in &acc {
+            events.extend(p.push(Channel::Accel, b));
+        }
+        for b in &strain {
+            events.extend(p.push(Channel::Strain, b));
+        }
+        assert_eq!(events.len(), 3);
+        assert!(p.pending_events() >= 1);
+        let tail = p.finish();
+        assert_eq!(tail.len(), 2);
+        assert_eq!(tail[0].flags, vec!["accel_unavailable"]);
+        assert_eq!(tail[1].flags, vec!["truncated", "accel_unavailable"]);
+        assert_eq!(tail[1].event_id, 5);
+        assert!(p.finish().is_empty());
+    }
+
+    #[test]
+    fn bad_input_is_counted_reported_and_survived() {
+        let humps = test_humps();
+        let mut x = strain_signal(&humps, 85.0, 0.1, 14);
+        x[100] = f64::NAN;
+        x[2000] = f64::INFINITY;
+        let mut p = Pipeline::new(AgentConfig::default(), bridge()).unwrap();
+        let strain = batches_of(&x, 100);
+        let acc = accel_batches(85.0, 100, 0);
+        let mut events = Vec::new();
+        for (k, b) in strain.iter().enumerate() {
+            events.extend(p.push(Channel::Accel, &acc[2 * k]));
+            events.extend(p.push(Channel::Accel, &acc[2 * k + 1]));
+            events.extend(p.push(Channel::Strain, b));
+            if k == 30 {
+                // Replayed (backwards) strain, duplicated accel, a NaN accel batch.
+                events.extend(p.push(Channel::Strain, &strain[10]));
+                events.extend(p.push(Channel::Accel, &acc[2 * k + 1]));
+                let mut nan = acc[2 * k + 2].clone();
+                nan.values = vec![f64::NAN; 3];
+                nan.t0_ns += 1;
+                events.extend(p.push(Channel::Accel, &nan));
+            }
+        }
+        events.extend(p.finish());
+        assert_eq!(events.len(), 5);
+        let c = p.counters();
+        assert_eq!(
+            c.strain_rejected,
+            Rejections {
+                non_finite: 2,
+                not_increasing: 100,
+                time_out_of_range: 0
+            }
+        );
+        assert_eq!(
+            c.accel_rejected,
+            Rejections {
+                non_finite: 3,
+                not_increasing: 100,
+                time_out_of_range: 0
+            }
+        );
+        let recent: Vec<String> = p.recent_rejections().map(|e| e.to_string()).collect();
+        assert_eq!(recent.len(), RECENT_REJECTIONS);
+        assert!(recent
+            .last()
+            .unwrap()
+            .starts_with("acceleration batch t0 = "));
+        assert!(recent
+            .last()
+            .unwrap()
+            .contains("sample 2: acceleration sample at"));
+    }
+
+    #[test]
+    fn invalid_config_and_bridge_list_every_error() {
+        let mut cfg = AgentConfig::default();
+        cfg.detector.threshold_ue = -3.0;
+        let mut b = bridge();
+        b.gauge_c_m = 0.0;
+        let Err(PipelineError::Config(errs)) = Pipeline::new(cfg, b) else {
+            panic!("accepted")
+        };
+        let text: Vec<String> = errs.iter().map(|e| e.to_string()).collect();
+        assert_eq!(
+            text,
+            vec![
+                "detector.threshold_ue must be > 0, got -3",
+                "bridge.gauge_c_m must be > 0, got 0 (from the recording)"
+            ]
+        );
+    }
+
+    #[test]
+    fn alert_threshold_flags_events() {
+        // A tiny gauge distance makes M_dyn large against M_total: DAF well above 1.3.
+        let mut cfg = AgentConfig {
+            alert: AlertRule::Tmh7,
+            ..Default::default()
+        };
+        cfg.estimator.min_static_moment_nm = 0.0;
+        let mut b = bridge();
+        b.ei_nm2 = 2.0e9;
+        let mut p = Pipeline::new(cfg, b).unwrap();
+        assert!((p.alert_threshold_daf() - (1.0 + 0.05 * 130.0 / 40.0)).abs() < 1e-12);
+        let x = strain_signal(&test_humps(), 85.0, 0.1, 15);
+        let events = run(
+            &mut p,
+            &batches_of(&x, 50),
+            &accel_batches(85.0, 50, 0),
+            0.0,
+        );
+        for e in &events {
+            let over = e.daf.is_some_and(|d| d > p.alert_threshold_daf());
+            assert_eq!(e.flags.contains(&"over_alert_threshold".to_string()), over);
+        }
+        assert!(p.counters().events_over_alert > 0);
+    }
+}
