@@ -10,8 +10,12 @@
 //! longer than 1.5 sample periods, that are not yet received, or that were evicted.
 //!
 //! Non-finite values and timestamps that do not increase (backwards or duplicated) are
-//! rejected sample by sample with an [`AlignError`]; later samples are still accepted.
+//! rejected sample by sample with an [`AlignError`]; later samples are still accepted. When
+//! the "backwards" samples keep coming, increasing, for the clock-resync time (the clock
+//! stepped back, or one bogus far-future timestamp was accepted), the history is cleared
+//! and a new timeline starts.
 
+use super::{Clock, ClockGuard};
 use crate::signal::SampleBatch;
 use std::collections::VecDeque;
 
@@ -110,6 +114,7 @@ pub struct AccelHistory {
     history_ns: u64,
     max_samples: usize,
     last_period_ns: u64,
+    clock: ClockGuard,
     samples: VecDeque<Sample>,
 }
 
@@ -122,8 +127,21 @@ impl AccelHistory {
             history_ns: super::s_to_ns(history_s),
             max_samples: max_samples.max(2),
             last_period_ns: 0,
+            clock: ClockGuard::new(super::DEFAULT_CLOCK_RESYNC_S),
             samples: VecDeque::new(),
         }
+    }
+
+    /// After this long of consistently increasing samples that are all behind the last
+    /// accepted one, the history starts a new timeline (see the module doc).
+    pub fn with_clock_resync_s(mut self, resync_s: f64) -> Self {
+        self.clock = ClockGuard::new(resync_s);
+        self
+    }
+
+    /// Times the clock was found stepped back and a new timeline started.
+    pub fn clock_resyncs(&self) -> u64 {
+        self.clock.resyncs()
     }
 
     /// Adds a batch; returns the rejected samples with their index in the batch.
@@ -151,12 +169,12 @@ impl AccelHistory {
         if !value.is_finite() {
             return Err(AlignError::NonFinite { t_ns, value });
         }
-        if let Some(last) = self.samples.back() {
-            if t_ns <= last.t_ns {
-                return Err(AlignError::NotIncreasing {
-                    t_ns,
-                    last_ns: last.t_ns,
-                });
+        match self.clock.check(t_ns) {
+            Clock::Ok => {}
+            Clock::Behind { last_ns } => return Err(AlignError::NotIncreasing { t_ns, last_ns }),
+            Clock::Resync => {
+                tracing::warn!(t_ns, "acceleration clock stepped back: new timeline");
+                self.samples.clear();
             }
         }
         let period_ns = if period_ns > 0 {

@@ -291,6 +291,11 @@ pub struct PipelineConfig {
     /// An event whose acceleration has not arrived when the strain stream is this far past
     /// the time it needs is emitted with flag `accel_unavailable`, s (> 0, < history).
     pub accel_wait_s: f64,
+    /// A channel whose samples keep arriving with (increasing) timestamps behind the last
+    /// accepted one for this long concludes its clock stepped back, or that one bogus
+    /// far-future timestamp got in, and starts a new timeline, s (> 0). Replays shorter than
+    /// this are rejected as duplicates.
+    pub clock_resync_s: f64,
 }
 
 impl Default for PipelineConfig {
@@ -298,6 +303,7 @@ impl Default for PipelineConfig {
         Self {
             first_event_id: DEFAULT_FIRST_EVENT_ID,
             accel_wait_s: DEFAULT_ACCEL_WAIT_S,
+            clock_resync_s: super::DEFAULT_CLOCK_RESYNC_S,
         }
     }
 }
@@ -585,6 +591,7 @@ impl AgentConfig {
         let p = &self.pipeline;
         let need = p.accel_wait_s + e.accel_filter_window_s;
         c.positive("pipeline.accel_wait_s", p.accel_wait_s);
+        c.positive("pipeline.clock_resync_s", p.clock_resync_s);
         if p.accel_wait_s.is_finite() && a.accel_history_s.is_finite() {
             c.check(
                 "align.accel_history_s",

@@ -39,11 +39,15 @@
 //! interpolation) when the event is emitted, so jitter and gaps do not break the filters.
 //!
 //! Non-finite samples and timestamps that do not increase are rejected with a
-//! [`DetectError`] and otherwise ignored.
+//! [`DetectError`] and otherwise ignored. A forward jump longer than
+//! `max_event_duration_s` closes an open event first (`truncated`). When the rejected
+//! "backwards" samples keep coming, increasing, for the clock-resync time (a clock stepped
+//! back, or one bogus far-future timestamp was accepted), the detector closes what is open
+//! and starts a new timeline, so one bad timestamp cannot silence the channel for ever.
 
 use super::config::DetectorConfig;
 use super::filter::Sos;
-use super::{s_to_ns, Flag, NS_PER_S};
+use super::{s_to_ns, Clock, ClockGuard, Flag, NS_PER_S};
 use crate::signal::SampleBatch;
 use std::collections::VecDeque;
 
@@ -158,7 +162,7 @@ pub struct Detector {
     max_ns: u64,
     baseline: Option<f64>,
     n_baseline: u64,
-    last_t: Option<u64>,
+    clock: ClockGuard,
     period_ns: u64,
     ring: VecDeque<Pt>,
     open: Option<Open>,
@@ -177,7 +181,7 @@ impl Detector {
             max_ns: s_to_ns(cfg.max_event_duration_s),
             baseline: None,
             n_baseline: 0,
-            last_t: None,
+            clock: ClockGuard::new(super::DEFAULT_CLOCK_RESYNC_S),
             period_ns: 0,
             ring: VecDeque::new(),
             open: None,
@@ -195,9 +199,21 @@ impl Detector {
         self.open.is_some()
     }
 
+    /// After this long of consistently increasing samples that are all behind the last
+    /// accepted one, the detector starts a new timeline (see the module doc).
+    pub fn with_clock_resync_s(mut self, resync_s: f64) -> Self {
+        self.clock = ClockGuard::new(resync_s);
+        self
+    }
+
     /// Time of the last accepted sample, ns.
     pub fn last_time_ns(&self) -> Option<u64> {
-        self.last_t
+        self.clock.last_ns()
+    }
+
+    /// Times the clock was found stepped back and a new timeline started.
+    pub fn clock_resyncs(&self) -> u64 {
+        self.clock.resyncs()
     }
 
     /// Current tracker baseline, µε.
@@ -241,16 +257,38 @@ impl Detector {
         if !value.is_finite() {
             return Err(DetectError::NonFinite { t_ns, value });
         }
-        if let Some(last_ns) = self.last_t {
-            if t_ns <= last_ns {
+        let prev = self.clock.last_ns();
+        let mut flushed = None;
+        match self.clock.check(t_ns) {
+            Clock::Behind { last_ns } => {
                 return Err(DetectError::NotIncreasing { t_ns, last_ns });
             }
+            Clock::Resync => {
+                tracing::warn!(
+                    t_ns,
+                    last_ns = prev,
+                    "strain clock stepped back: new timeline"
+                );
+                flushed = self.restart();
+            }
+            Clock::Ok => {
+                // A jump longer than any event: close what is open before the grid would
+                // have to bridge it, and let the baseline settle afresh.
+                if prev.is_some_and(|p| t_ns - p > self.max_ns) {
+                    flushed = self.restart();
+                }
+            }
         }
-        let dt_ns = self.last_t.map_or(0, |l| t_ns - l);
-        self.last_t = Some(t_ns);
+        let dt_ns = prev.map_or(0, |p| t_ns.saturating_sub(p));
         if period_ns > 0 {
             self.period_ns = period_ns;
         }
+        // After a close `open` is `None`, so this step cannot emit a second event.
+        let ev = self.step(t_ns, value, dt_ns);
+        Ok(flushed.or(ev))
+    }
+
+    fn step(&mut self, t_ns: u64, value: f64, dt_ns: u64) -> Option<DetectedEvent> {
         let b = *self.baseline.get_or_insert(value);
         let pt = Pt { t: t_ns, v: value };
         self.ring.push_back(pt);
@@ -280,7 +318,7 @@ impl Detector {
                     (1.0 / self.n_baseline as f64).max(1.0 - (-(dt_ns as f64) / tau_ns).exp());
                 self.baseline = Some(b + alpha * (value - b));
             }
-            return Ok(None);
+            return None;
         };
 
         open.pts.push(pt);
@@ -306,7 +344,7 @@ impl Detector {
         }
         let done = matches!(open.phase, Phase::Post { until } if t_ns >= until);
         if done {
-            return Ok(self.close(false));
+            return self.close(false);
         }
         if t_ns - open.pts[0].t > self.max_ns {
             let ev = self.close(true);
@@ -314,9 +352,19 @@ impl Detector {
             self.baseline = Some(value);
             self.n_baseline = 1;
             self.ring.clear();
-            return Ok(ev);
+            return ev;
         }
-        Ok(None)
+        None
+    }
+
+    /// New timeline: closes what is open (`truncated`), forgets the pre-trigger samples and
+    /// re-seeds the baseline from the next sample.
+    fn restart(&mut self) -> Option<DetectedEvent> {
+        let ev = self.close(true);
+        self.ring.clear();
+        self.baseline = None;
+        self.n_baseline = 0;
+        ev
     }
 
     /// End of stream: the open event, if any, flagged `truncated` unless it had ended and
@@ -375,14 +423,22 @@ fn build_event(
     let pts = &open.pts;
     let (first, last) = (*pts.first()?, *pts.last()?);
     let mut flags = Vec::new();
-    let period_ns = if nominal_period_ns > 0 {
-        nominal_period_ns
-    } else {
-        // Unknown nominal period: the median spacing.
+    let median_spacing = || {
         let mut d: Vec<u64> = pts.windows(2).map(|w| w[1].t - w[0].t).collect();
         d.sort_unstable();
         d.get(d.len() / 2).copied().unwrap_or(1).max(1)
     };
+    // The grid is never much longer than the samples received: an absurd nominal period
+    // (or none) falls back to the median spacing, and the length is capped.
+    let span = last.t - first.t;
+    let max_len = 4 * pts.len() as u64 + 16;
+    let mut period_ns = nominal_period_ns;
+    if period_ns == 0 || span / period_ns >= max_len {
+        period_ns = median_spacing();
+    }
+    if span / period_ns >= max_len {
+        period_ns = span / (max_len - 1) + 1;
+    }
     if pts
         .windows(2)
         .any(|w| (w[1].t - w[0].t).saturating_mul(2) > period_ns.saturating_mul(3))

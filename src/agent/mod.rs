@@ -86,3 +86,109 @@ pub(crate) fn batch_time_ns(b: &crate::signal::SampleBatch, i: usize) -> Option<
         .checked_mul(i as u64)
         .and_then(|d| b.t0_ns.checked_add(d))
 }
+
+/// Default time of consistently increasing but "backwards" samples after which a channel
+/// concludes its clock stepped back (or the last accepted timestamp was bogus), s.
+pub const DEFAULT_CLOCK_RESYNC_S: f64 = 5.0;
+
+/// What [`ClockGuard::check`] decided about a timestamp.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Clock {
+    /// After the last accepted time: accept.
+    Ok,
+    /// Not after the last accepted time: reject.
+    Behind { last_ns: u64 },
+    /// The rejected samples have run consistently for the resync time: start a new
+    /// timeline at this sample (accept it, drop state built on the old one).
+    Resync,
+}
+
+/// Strictly increasing timestamps, with recovery from a clock step.
+///
+/// A sample not after the last accepted one is rejected. But one far-future timestamp
+/// (a clock glitch) would otherwise make every later sample "backwards" for ever, so when
+/// the rejected samples are themselves increasing and span `resync_ns`, the guard starts a
+/// new timeline. Replays (duplicated batches) shorter than that are rejected as they should.
+#[derive(Debug, Clone)]
+pub(crate) struct ClockGuard {
+    last: Option<u64>,
+    resync_ns: u64,
+    /// First and last time of the current run of rejected, increasing samples.
+    run: Option<(u64, u64)>,
+    resyncs: u64,
+}
+
+impl ClockGuard {
+    pub(crate) fn new(resync_s: f64) -> Self {
+        Self {
+            last: None,
+            resync_ns: s_to_ns(resync_s),
+            run: None,
+            resyncs: 0,
+        }
+    }
+
+    pub(crate) fn last_ns(&self) -> Option<u64> {
+        self.last
+    }
+
+    pub(crate) fn resyncs(&self) -> u64 {
+        self.resyncs
+    }
+
+    pub(crate) fn check(&mut self, t_ns: u64) -> Clock {
+        let Some(last_ns) = self.last else {
+            self.last = Some(t_ns);
+            return Clock::Ok;
+        };
+        if t_ns > last_ns {
+            self.last = Some(t_ns);
+            self.run = None;
+            return Clock::Ok;
+        }
+        match self.run {
+            Some((first, prev)) if t_ns > prev => {
+                if t_ns - first >= self.resync_ns {
+                    self.last = Some(t_ns);
+                    self.run = None;
+                    self.resyncs += 1;
+                    return Clock::Resync;
+                }
+                self.run = Some((first, t_ns));
+            }
+            _ => self.run = Some((t_ns, t_ns)),
+        }
+        Clock::Behind { last_ns }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clock_guard_rejects_replays_and_recovers_from_a_bogus_future_time() {
+        let mut g = ClockGuard::new(1.0);
+        assert_eq!(g.check(100), Clock::Ok);
+        assert_eq!(g.check(200), Clock::Ok);
+        assert_eq!(g.check(200), Clock::Behind { last_ns: 200 });
+        assert_eq!(g.check(150), Clock::Behind { last_ns: 200 });
+        // A glitch far in the future, then the real clock continues at 10 ms steps.
+        assert_eq!(g.check(u64::MAX - 1), Clock::Ok);
+        let mut resynced_at = None;
+        for k in 0..200u64 {
+            let t = 300 + k * 10_000_000;
+            match g.check(t) {
+                Clock::Behind { .. } => {}
+                Clock::Resync => {
+                    resynced_at = Some(k);
+                    break;
+                }
+                Clock::Ok => panic!("accepted {t} before resync"),
+            }
+        }
+        assert_eq!(resynced_at, Some(100));
+        assert_eq!(g.resyncs(), 1);
+        assert_eq!(g.check(300 + 101 * 10_000_000), Clock::Ok);
+    }
+}

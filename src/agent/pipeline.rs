@@ -94,6 +94,10 @@ pub struct Counters {
     pub events_without_accel: u64,
     /// Events over the alert threshold.
     pub events_over_alert: u64,
+    /// Times the strain clock was found stepped back and a new timeline started.
+    pub strain_clock_resyncs: u64,
+    /// Times the acceleration clock was found stepped back and a new timeline started.
+    pub accel_clock_resyncs: u64,
 }
 
 /// The agent's synchronous core for one bridge.
@@ -125,12 +129,13 @@ impl Pipeline {
             }
         };
         Ok(Self {
-            detector: Detector::new(&cfg.detector),
+            detector: Detector::new(&cfg.detector).with_clock_resync_s(cfg.pipeline.clock_resync_s),
             accel: AccelHistory::new(
                 cfg.align.accel_clock_offset_ns,
                 cfg.align.accel_history_s,
                 cfg.align.accel_max_samples,
-            ),
+            )
+            .with_clock_resync_s(cfg.pipeline.clock_resync_s),
             estimator: Estimator::new(&bridge, &cfg.estimator),
             alert_threshold_daf: cfg.alert.threshold_daf(bridge.span_m),
             accel_wait_ns: s_to_ns(cfg.pipeline.accel_wait_s),
@@ -188,6 +193,7 @@ impl Pipeline {
                         source,
                     });
                 }
+                self.counters.strain_clock_resyncs = self.detector.clock_resyncs();
                 self.queue(events);
             }
             Channel::Accel => {
@@ -205,6 +211,7 @@ impl Pipeline {
                         source,
                     });
                 }
+                self.counters.accel_clock_resyncs = self.accel.clock_resyncs();
             }
         }
         self.drain(false)
@@ -527,6 +534,47 @@ mod tests {
             .last()
             .unwrap()
             .contains("sample 2: acceleration sample at"));
+    }
+
+    #[test]
+    fn one_bogus_future_timestamp_per_channel_does_not_silence_it() {
+        let humps = test_humps();
+        let x = strain_signal(&humps, 85.0, 0.1, 16);
+        let mut p = Pipeline::new(AgentConfig::default(), bridge()).unwrap();
+        let strain = batches_of(&x, 10);
+        let acc = accel_batches(85.0, 20, 0);
+        let future = |b: &SampleBatch| SampleBatch {
+            t0_ns: b.t0_ns + 1_000_000_000_000_000_000,
+            period_ns: b.period_ns,
+            values: vec![b.values[0]],
+        };
+        let mut events = Vec::new();
+        for (k, b) in strain.iter().enumerate() {
+            // Strain glitch inside the third hump (40.0 s), accel glitch at 50 s.
+            if k == 400 {
+                events.extend(p.push(Channel::Strain, &future(b)));
+            }
+            if k == 500 {
+                events.extend(p.push(Channel::Accel, &future(&acc[k])));
+            }
+            events.extend(p.push(Channel::Accel, &acc[k]));
+            events.extend(p.push(Channel::Strain, b));
+        }
+        events.extend(p.finish());
+        let c = p.counters();
+        assert_eq!((c.strain_clock_resyncs, c.accel_clock_resyncs), (1, 1));
+        // 5 s of each channel was rejected before the new timeline started.
+        assert_eq!(c.strain_rejected.not_increasing, 500);
+        assert_eq!(c.accel_rejected.not_increasing, 1000);
+        assert_eq!(events.len(), 5, "{events:#?}");
+        // The third hump was cut by the glitch; the others are intact.
+        assert!(events[2].flags.contains(&"truncated".to_string()));
+        for k in [0, 1, 3, 4] {
+            let (e, h) = (&events[k], &humps[k]);
+            assert!((t_s(e.peak_time_ns) - h.centre_s).abs() < 0.01, "{e:?}");
+            assert!((e.accel_at_peak_mps2 - accel(t_s(e.peak_time_ns))).abs() < 1e-3);
+            assert!(e.flags.is_empty(), "{:?}", e.flags);
+        }
     }
 
     #[test]
