@@ -785,6 +785,43 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn peak_follows_the_crest_of_the_dynamic_response() {
+        // Static hump plus a first-mode response (3.39 Hz, 5 % of the static peak) under its
+        // envelope, with drift and noise; the true maximum of the total is found by a dense
+        // search of the noise-free, drift-free signal.
+        for (k, phase) in [0.0, 0.9, 2.1, 3.3, 4.4, 5.6].into_iter().enumerate() {
+            let h = Hump {
+                centre_s: 10.0 + 0.003 * k as f64,
+                dur_s: 2.5,
+                amp_ue: 100.0,
+            };
+            let total = |t: f64| {
+                h.at(t) * (1.0 + 0.05 * (2.0 * PI * 3.39 * (t - h.centre_s) + phase).cos())
+            };
+            let (mut t_max, mut m_max) = (0.0, f64::MIN);
+            for i in 0..400_000 {
+                let t = 8.0 + i as f64 * 1e-5;
+                if total(t) > m_max {
+                    (t_max, m_max) = (t, total(t));
+                }
+            }
+            let mut x = strain_signal(&[], 20.0, 0.1, 100 + k as u64);
+            for (i, v) in x.iter_mut().enumerate() {
+                *v += total(i as f64 * 0.01);
+            }
+            let (ev, _) = run(&DetectorConfig::default(), &x, 20);
+            assert_eq!(ev.len(), 1);
+            let dt = (t_s(ev[0].peak_time_ns) - t_max).abs();
+            assert!(dt < 0.01, "phase {phase}: peak off by {dt} s");
+            assert!(
+                (ev[0].peak_ue - m_max).abs() < 0.2,
+                "{} vs {m_max}",
+                ev[0].peak_ue
+            );
+        }
+    }
+
+    #[test]
     fn refine_peak_on_an_exact_parabola_is_exact() {
         let e: Vec<f64> = (0..21)
             .map(|k| 10.0 - 0.1 * (k as f64 - 9.3).powi(2))
