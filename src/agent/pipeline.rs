@@ -241,13 +241,14 @@ impl Pipeline {
 
     fn drain(&mut self, end_of_stream: bool) -> Vec<Event> {
         let mut out = Vec::new();
-        while let Some(ev) = self.pending.front() {
+        while let Some(ev) = self.pending.pop_front() {
             let need = self.estimator.accel_needed_until_ns(ev.peak_time_ns);
             let waited_long_enough = self
                 .detector
                 .last_time_ns()
                 .is_some_and(|t| t >= need.saturating_add(self.accel_wait_ns));
             if !(end_of_stream || waited_long_enough || self.accel.covers(need)) {
+                self.pending.push_front(ev);
                 break;
             }
             let accel = self
@@ -257,7 +258,6 @@ impl Pipeline {
                     tracing::debug!(peak_time_ns = ev.peak_time_ns, error = %e, "no acceleration at the peak");
                 })
                 .ok();
-            let ev = self.pending.pop_front().expect("front exists");
             out.push(self.emit(ev, accel));
         }
         out
@@ -575,6 +575,36 @@ mod tests {
             assert!((e.accel_at_peak_mps2 - accel(t_s(e.peak_time_ns))).abs() < 1e-3);
             assert!(e.flags.is_empty(), "{:?}", e.flags);
         }
+    }
+
+    #[test]
+    fn events_serialize_with_the_domain_fields_and_null_for_missing_numbers() {
+        let x = strain_signal(&test_humps()[..1], 20.0, 0.1, 17);
+        let mut p = Pipeline::new(AgentConfig::default(), bridge()).unwrap();
+        let mut events = Vec::new();
+        for b in batches_of(&x, 100) {
+            events.extend(p.push(Channel::Strain, &b));
+        }
+        events.extend(p.finish());
+        assert_eq!(events.len(), 1);
+        let v: serde_json::Value = serde_json::to_value(&events[0]).unwrap();
+        for key in [
+            "bridge",
+            "event_id",
+            "peak_time_ns",
+            "strain_peak_ue",
+            "accel_at_peak_mps2",
+            "total_moment_nm",
+            "dynamic_moment_nm",
+            "static_moment_nm",
+            "daf",
+            "flags",
+        ] {
+            assert!(v.get(key).is_some(), "missing {key}");
+        }
+        // No acceleration: the numbers that depend on it are JSON null.
+        assert!(v["accel_at_peak_mps2"].is_null() && v["daf"].is_null());
+        assert_eq!(v["flags"], serde_json::json!(["accel_unavailable"]));
     }
 
     #[test]
