@@ -146,7 +146,8 @@ impl Estimator {
                 low_factor,
                 high_factor,
             } => Sos::bandpass(order, low_factor * self.fn_hz, high_factor * self.fn_hz, fs),
-            AccelFilter::None => unreachable!("handled above"),
+            // Read above without a window; an empty cascade is the identity anyway.
+            AccelFilter::None => Ok(Sos { sections: vec![] }),
         }
         .map_err(filter_err)?;
         let y = sos.filtfilt(&w.values).map_err(filter_err)?;
