@@ -16,11 +16,16 @@
 //! The event's own baseline is a straight line from the mean of the first half of the
 //! pre-trigger window to the mean of the second half of the post-trigger window, so a linear
 //! drift does not bias the peak (falls back to the tracker value when a window is short).
-//! The peak is the largest `x − baseline(t)`, refined by a least-squares parabola through
-//! the contiguous samples within `peak_fit_drop_fraction` of it (symmetric window, recentred
-//! once). The refinement is kept because it helps: the test
-//! `peak_refinement_beats_the_largest_sample` shows the largest sample of a noisy flat top is
-//! several samples off the true maximum, the fitted vertex well within one.
+//! When the bridge's fn is given ([`Detector::with_vibration_hz`]) each mean is taken over a
+//! whole number of vibration periods, so the free vibration a vehicle leaves behind does
+//! not tilt the line.
+//! The peak is the largest `x − baseline(t)`, refined from the contiguous samples within
+//! `peak_fit_drop_fraction` of it by the better of two least-squares local models
+//! ([`refine_peak`]): a parabola (smooth crest) or a "tent" of two lines (the kink when an
+//! axle is at midspan). The refinement is kept because it helps: the test
+//! `peak_refinement_beats_the_largest_sample` shows the largest sample of a noisy flat top
+//! is on average 1.5 samples off the true maximum, the fitted vertex a tenth of that; the
+//! pipeline test against a moving-load simulation checks kinked maxima.
 //!
 //! # Flags
 //! - `multiple_presence`: the event's excess strain, low-passed (zero-phase) at
@@ -167,6 +172,7 @@ pub struct Detector {
     ring: VecDeque<Pt>,
     open: Option<Open>,
     discarded_short: u64,
+    cycle_ns: Option<u64>,
 }
 
 impl Detector {
@@ -186,6 +192,7 @@ impl Detector {
             ring: VecDeque::new(),
             open: None,
             discarded_short: 0,
+            cycle_ns: None,
         }
     }
 
@@ -203,6 +210,13 @@ impl Detector {
     /// accepted one, the detector starts a new timeline (see the module doc).
     pub fn with_clock_resync_s(mut self, resync_s: f64) -> Self {
         self.clock = ClockGuard::new(resync_s);
+        self
+    }
+
+    /// The bridge vibrates at `fn_hz`: the event baseline levels are averaged over whole
+    /// periods of it (see the module doc).
+    pub fn with_vibration_hz(mut self, fn_hz: f64) -> Self {
+        self.cycle_ns = (fn_hz.is_finite() && fn_hz > 0.0).then(|| s_to_ns(1.0 / fn_hz));
         self
     }
 
@@ -382,15 +396,15 @@ impl Detector {
             self.discarded_short += 1;
             return None;
         }
-        // Re-seed the tracker with the level after the event (it was frozen during it).
         let ev = build_event(
             &self.cfg,
             &open,
             self.period_ns,
-            self.pre_ns,
-            self.post_ns,
+            (self.pre_ns, self.post_ns),
+            self.cycle_ns,
             truncated,
         );
+        // Re-seed the tracker with the level after the event (it was frozen during it).
         if !truncated {
             if let Some(e) = &ev {
                 self.baseline = Some(e.baseline_at(e.end_ns));
@@ -400,24 +414,46 @@ impl Detector {
     }
 }
 
-/// Mean time and value of the points with `lo ≤ t ≤ hi`, if there are at least 3.
-fn mean_level(pts: &[Pt], lo: u64, hi: u64) -> Option<(f64, f64)> {
-    let sel: Vec<&Pt> = pts.iter().filter(|p| p.t >= lo && p.t <= hi).collect();
-    if sel.len() < 3 {
+/// Mean time and value of the grid samples `y[k]` (at `t0 + k·period`) in `[lo, hi]`, if
+/// there are at least 3. With `cycle_ns`, the window is shortened to a whole number of
+/// cycles (when it holds at least one), keeping the end given by `keep_start`, so a
+/// vibration at that period averages out.
+fn mean_level(
+    y: &[f64],
+    (t0, period): (u64, u64),
+    (lo, hi): (u64, u64),
+    cycle_ns: Option<u64>,
+    keep_start: bool,
+) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (lo.max(t0), hi);
+    if let Some(c) = cycle_ns.filter(|&c| c > 0 && hi >= lo && hi - lo >= c) {
+        let len = (hi - lo) / c * c;
+        if keep_start {
+            hi = lo + len;
+        } else {
+            lo = hi - len;
+        }
+    }
+    if hi < lo {
         return None;
     }
-    let n = sel.len() as f64;
-    let t = sel.iter().map(|p| p.t as f64).sum::<f64>() / n;
-    let v = sel.iter().map(|p| p.v).sum::<f64>() / n;
-    Some((t, v))
+    // Grid samples k with lo ≤ t0 + k·period < hi (half-open: whole cycles exactly).
+    let k0 = (lo - t0).div_ceil(period) as usize;
+    let k1 = ((hi - t0).div_ceil(period) as usize).min(y.len());
+    if k1 < k0 + 3 {
+        return None;
+    }
+    let n = (k1 - k0) as f64;
+    let t = t0 as f64 + (k0 + k1 - 1) as f64 / 2.0 * period as f64;
+    Some((t, y[k0..k1].iter().sum::<f64>() / n))
 }
 
 fn build_event(
     cfg: &DetectorConfig,
     open: &Open,
     nominal_period_ns: u64,
-    pre_ns: u64,
-    post_ns: u64,
+    (pre_ns, post_ns): (u64, u64),
+    cycle_ns: Option<u64>,
     truncated: bool,
 ) -> Option<DetectedEvent> {
     let pts = &open.pts;
@@ -469,13 +505,23 @@ fn build_event(
         });
     }
 
-    // Event baseline: line from the early pre-trigger level to the late post-trigger level.
-    let pre = mean_level(pts, first.t, open.trigger_ns.saturating_sub(pre_ns / 2))
+    // Event baseline: line from the early pre-trigger level to the late post-trigger level,
+    // each averaged over whole cycles of the bridge's vibration when fn is known.
+    let level = |lo, hi, keep_start| {
+        mean_level(
+            &samples,
+            (first.t, period_ns),
+            (lo, hi),
+            cycle_ns,
+            keep_start,
+        )
+    };
+    let pre = level(first.t, open.trigger_ns.saturating_sub(pre_ns / 2), true)
         .filter(|_| open.trigger_ns - first.t >= pre_ns.saturating_sub(period_ns))
         .unwrap_or((first.t as f64, open.b));
     let post = match open.phase {
         Phase::Post { .. } if !truncated => {
-            mean_level(pts, last.t.saturating_sub(post_ns / 2), last.t)
+            level(last.t.saturating_sub(post_ns / 2), last.t + 1, false)
         }
         _ => None,
     };
@@ -484,10 +530,11 @@ fn build_event(
         _ => 0.0,
     };
     let base = |t: f64| pre.1 + slope_per_ns * (t - pre.0);
+    let base_k = |k: usize| base((first.t + k as u64 * period_ns) as f64);
     let excess: Vec<f64> = samples
         .iter()
         .enumerate()
-        .map(|(k, v)| v - base((first.t + k as u64 * period_ns) as f64))
+        .map(|(k, v)| v - base_k(k))
         .collect();
 
     let kmax = (0..n).max_by(|&a, &b| excess[a].total_cmp(&excess[b]))?;
@@ -514,61 +561,159 @@ fn build_event(
     })
 }
 
-/// Least-squares parabola through the samples around `kmax` within `drop·e[kmax]` of it
-/// (symmetric, at most `max_half` each side, at least one), recentred once on the vertex.
-/// Returns the vertex position (fractional index) and value, or `None` if the fit is not a
-/// maximum inside its window.
+/// Refines the peak at sample `kmax` of `e` from the contiguous samples within
+/// `drop·|e[kmax]|` of it (symmetric window, at most `max_half` each side, at least one).
+///
+/// Two local models are fitted by least squares and the better one is used:
+/// - a parabola `c0 + c1·x + c2·x²` (smooth crest: a first-mode response on the static
+///   hump), recentred once on its vertex;
+/// - a "tent", two lines meeting at a free breakpoint within two samples of `kmax` (the kink
+///   when an axle crosses midspan: the static midspan moment of point loads is piecewise
+///   linear in time, and its maximum is often at such a kink).
+///
+/// The tent (which needs a window of at least five samples) is chosen when its residual is
+/// below half the parabola's (it has one more free parameter). Returns the peak position (fractional sample index) and value, or `None` if
+/// neither fit is a maximum inside its window.
 pub fn refine_peak(e: &[f64], kmax: usize, drop: f64, max_half: usize) -> Option<(f64, f64)> {
     if drop <= 0.0 || max_half == 0 || e.len() < 3 {
         return None;
     }
     let floor = e[kmax] - drop * e[kmax].abs();
+    let parabola = fit_parabola(e, kmax, floor, max_half);
+    // The tent has four parameters with its breakpoint: it needs at least five points.
+    let tent = half_window(e, kmax, floor, max_half)
+        .filter(|&h| h >= 2)
+        .and_then(|h| fit_tent(e, kmax, h));
+    match (parabola, tent) {
+        (Some(p), Some(t)) if t.rss < 0.5 * p.rss => Some((t.x, t.value)),
+        (Some(p), _) => Some((p.x, p.value)),
+        (None, t) => t.map(|t| (t.x, t.value)),
+    }
+}
+
+/// A local fit of the peak: position (fractional index), value, residual sum of squares.
+#[derive(Debug, Clone, Copy)]
+struct PeakFit {
+    x: f64,
+    value: f64,
+    rss: f64,
+}
+
+/// Half-width of the symmetric window of samples `≥ floor` around `centre` (≥ 1), or `None`
+/// at the edges.
+fn half_window(e: &[f64], centre: usize, floor: f64, max_half: usize) -> Option<usize> {
+    if centre == 0 || centre + 1 >= e.len() {
+        return None;
+    }
+    let mut left = 1;
+    while left < max_half && centre > left && e[centre - left - 1] >= floor {
+        left += 1;
+    }
+    let mut right = 1;
+    while right < max_half && centre + right + 1 < e.len() && e[centre + right + 1] >= floor {
+        right += 1;
+    }
+    Some(left.min(right))
+}
+
+/// Solves the symmetric 3×3 system `m·c = r` by Cramer's rule.
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let det3 = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det3(m);
+    if d.abs() < 1e-300 || !d.is_finite() {
+        return None;
+    }
+    let mut c = [0.0; 3];
+    for (j, cj) in c.iter_mut().enumerate() {
+        let mut mj = m;
+        for i in 0..3 {
+            mj[i][j] = r[i];
+        }
+        *cj = det3(mj) / d;
+    }
+    Some(c)
+}
+
+/// Least-squares fit of `y ≈ c·basis(x)` over `x = −h..=h` around `centre`.
+fn fit3(
+    e: &[f64],
+    centre: usize,
+    h: usize,
+    basis: impl Fn(f64) -> [f64; 3],
+) -> Option<([f64; 3], f64)> {
+    let (mut m, mut r) = ([[0.0; 3]; 3], [0.0; 3]);
+    let points = || (-(h as i64)..=h as i64).map(|x| (x as f64, e[(centre as i64 + x) as usize]));
+    for (x, y) in points() {
+        let b = basis(x);
+        for i in 0..3 {
+            r[i] += b[i] * y;
+            for j in 0..3 {
+                m[i][j] += b[i] * b[j];
+            }
+        }
+    }
+    let c = solve3(m, r)?;
+    let rss = points()
+        .map(|(x, y)| {
+            let b = basis(x);
+            (y - c[0] * b[0] - c[1] * b[1] - c[2] * b[2]).powi(2)
+        })
+        .sum();
+    Some((c, rss))
+}
+
+fn fit_parabola(e: &[f64], kmax: usize, floor: f64, max_half: usize) -> Option<PeakFit> {
     let mut centre = kmax;
     let mut best = None;
     for _ in 0..2 {
-        if centre == 0 || centre + 1 >= e.len() {
+        let Some(h) = half_window(e, centre, floor, max_half) else {
+            return best;
+        };
+        let (c, rss) = fit3(e, centre, h, |x| [1.0, x, x * x])?;
+        if c[2].partial_cmp(&0.0) != Some(std::cmp::Ordering::Less) {
             return best;
         }
-        let mut left = 1;
-        while left < max_half && centre > left && e[centre - left - 1] >= floor {
-            left += 1;
-        }
-        let mut right = 1;
-        while right < max_half && centre + right + 1 < e.len() && e[centre + right + 1] >= floor {
-            right += 1;
-        }
-        let h = left.min(right) as i64;
-        let (mut s, mut sy) = ([0.0f64; 5], [0.0f64; 3]);
-        for x in -h..=h {
-            let y = e[(centre as i64 + x) as usize];
-            let xf = x as f64;
-            let mut p = 1.0;
-            for (i, si) in s.iter_mut().enumerate() {
-                *si += p;
-                if i < 3 {
-                    sy[i] += p * y;
-                }
-                p *= xf;
-            }
-        }
-        // Normal equations for y = c0 + c1·x + c2·x² (odd sums vanish: symmetric window).
-        let det = s[0] * s[4] - s[2] * s[2];
-        let c2 = (s[0] * sy[2] - s[2] * sy[0]) / det;
-        let c1 = sy[1] / s[2];
-        let c0 = (sy[0] * s[4] - s[2] * sy[2]) / det;
-        if c2.partial_cmp(&0.0) != Some(std::cmp::Ordering::Less) {
-            return best;
-        }
-        let xv = -c1 / (2.0 * c2);
+        let xv = -c[1] / (2.0 * c[2]);
         if xv.abs() > h as f64 {
             return best;
         }
-        best = Some((centre as f64 + xv, c0 + c1 * xv + c2 * xv * xv));
+        best = Some(PeakFit {
+            x: centre as f64 + xv,
+            value: c[0] + c[1] * xv + c[2] * xv * xv,
+            rss,
+        });
         let next = (centre as f64 + xv).round() as usize;
         if next == centre {
             break;
         }
         centre = next;
+    }
+    best
+}
+
+fn fit_tent(e: &[f64], kmax: usize, h: usize) -> Option<PeakFit> {
+    // Breakpoints every 1/50 sample within ±2 samples, at least half a sample inside.
+    let reach = (h as f64 - 0.5).min(2.0);
+    let steps = (reach * 50.0).round() as i64;
+    let mut best: Option<PeakFit> = None;
+    for k in -steps..=steps {
+        let x0 = k as f64 / 50.0;
+        let Some((c, rss)) = fit3(e, kmax, h, |x| [1.0, (x - x0).min(0.0), (x - x0).max(0.0)])
+        else {
+            continue;
+        };
+        // A maximum: rising into the breakpoint, falling after it.
+        if c[1] > 0.0 && c[2] < 0.0 && best.map_or(true, |b| rss < b.rss) {
+            best = Some(PeakFit {
+                x: kmax as f64 + x0,
+                value: c[0],
+                rss,
+            });
+        }
     }
     best
 }
@@ -829,6 +974,23 @@ pub(crate) mod tests {
         let (k, v) = refine_peak(&e, 9, 0.05, 10).unwrap();
         assert!((k - 9.3).abs() < 1e-9 && (v - 10.0).abs() < 1e-9);
         assert_eq!(refine_peak(&e, 9, 0.0, 10), None);
+    }
+
+    #[test]
+    fn refine_peak_finds_an_asymmetric_kink() {
+        // Axle at midspan: gentle rise, steep fall, kink at 9.37 samples. A parabola through
+        // the same window puts its vertex more than a sample early; the tent finds the kink.
+        let e: Vec<f64> = (0..21)
+            .map(|k| {
+                let x = k as f64 - 9.37;
+                30.0 + if x < 0.0 { 0.01 * x } else { -0.15 * x }
+            })
+            .collect();
+        let (k, v) = refine_peak(&e, 9, 0.02, 10).unwrap();
+        assert!((k - 9.37).abs() < 0.02, "{k}");
+        assert!((v - 30.0).abs() < 1e-3, "{v}");
+        let p = fit_parabola(&e, 9, 30.0 - 0.6, 10).unwrap();
+        assert!((p.x - 9.37).abs() > 1.0, "{}", p.x);
     }
 
     #[test]

@@ -129,7 +129,9 @@ impl Pipeline {
             }
         };
         Ok(Self {
-            detector: Detector::new(&cfg.detector).with_clock_resync_s(cfg.pipeline.clock_resync_s),
+            detector: Detector::new(&cfg.detector)
+                .with_clock_resync_s(cfg.pipeline.clock_resync_s)
+                .with_vibration_hz(bridge.fn_hz),
             accel: AccelHistory::new(
                 cfg.align.accel_clock_offset_ns,
                 cfg.align.accel_history_s,
@@ -605,6 +607,109 @@ mod tests {
         // No acceleration: the numbers that depend on it are JSON null.
         assert!(v["accel_at_peak_mps2"].is_null() && v["daf"].is_null());
         assert_eq!(v["flags"], serde_json::json!(["accel_unavailable"]));
+    }
+
+    /// Moving point loads on a simply supported beam: first mode integrated (RK4, 10 kHz),
+    /// total midspan moment by the mode-acceleration method (exact static influence line +
+    /// the dynamic part of mode 1). Returns (t_s, M_total N·m, M_static N·m, a_mid m/s²).
+    fn moving_loads(bridge: &BridgeInfo, speed_mps: f64, dur_s: f64) -> Vec<[f64; 4]> {
+        let (l, ei, mu) = (bridge.span_m, bridge.ei_nm2, bridge.mass_per_m_kg);
+        let loads = [60e3, 80e3, 80e3, 80e3, 80e3];
+        let offsets = [0.0, 3.5, 4.8, 10.8, 12.1]; // behind the front axle, m
+        let w = (PI / l).powi(2) * (ei / mu).sqrt();
+        let (m_star, zeta) = (mu * l / 2.0, bridge.damping_ratio);
+        let k_curv = ei * (PI / l).powi(2);
+        let enter_s = 2.0;
+        let static_and_force = |t: f64| {
+            let (mut m, mut f) = (0.0, 0.0);
+            for (p, o) in loads.iter().zip(offsets) {
+                let x = speed_mps * (t - enter_s) - o;
+                if (0.0..=l).contains(&x) {
+                    m += p * x.min(l - x) / 2.0;
+                    f -= p * (PI * x / l).sin();
+                }
+            }
+            (m, f)
+        };
+        let accel = |t: f64, q: f64, v: f64| {
+            (static_and_force(t).1 - 2.0 * zeta * w * m_star * v - w * w * m_star * q) / m_star
+        };
+        let dt = 1e-4;
+        let (mut q, mut v) = (0.0f64, 0.0f64);
+        let mut out = Vec::new();
+        for i in 0..(dur_s / dt) as usize {
+            let t = i as f64 * dt;
+            let (m_static, f) = static_and_force(t);
+            let q_qs = f / (w * w * m_star);
+            out.push([t, m_static - k_curv * (q - q_qs), m_static, accel(t, q, v)]);
+            let (k1q, k1v) = (v, accel(t, q, v));
+            let (k2q, k2v) = (
+                v + 0.5 * dt * k1v,
+                accel(t + 0.5 * dt, q + 0.5 * dt * k1q, v + 0.5 * dt * k1v),
+            );
+            let (k3q, k3v) = (
+                v + 0.5 * dt * k2v,
+                accel(t + 0.5 * dt, q + 0.5 * dt * k2q, v + 0.5 * dt * k2v),
+            );
+            let (k4q, k4v) = (v + dt * k3v, accel(t + dt, q + dt * k3q, v + dt * k3v));
+            q += dt / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q);
+            v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        }
+        out
+    }
+
+    #[test]
+    fn moving_loads_peak_instant_and_acceleration_match_the_simulation() {
+        let b = bridge();
+        for speed_kmh in [50.0, 72.0, 90.0, 110.0] {
+            let sim = moving_loads(&b, speed_kmh / 3.6, 12.0);
+            // Truth: the instant of maximum total moment on the 10 kHz grid.
+            let top = sim.iter().max_by(|x, y| x[1].total_cmp(&y[1])).unwrap();
+            let strain: Vec<f64> = sim
+                .iter()
+                .step_by(100)
+                .map(|r| r[1] * b.gauge_c_m / b.ei_nm2 * 1e6)
+                .collect();
+            let acc: Vec<f64> = sim.iter().step_by(50).map(|r| r[3]).collect();
+            let mut p = Pipeline::new(AgentConfig::default(), b.clone()).unwrap();
+            let mut events = Vec::new();
+            for (k, sb) in batches_of(&strain, 20).iter().enumerate() {
+                events.extend(p.push(
+                    Channel::Accel,
+                    &SampleBatch {
+                        t0_ns: T0 + k as u64 * 200_000_000,
+                        period_ns: ACCEL_PERIOD_NS,
+                        values: acc[k * 40..(k * 40 + 40).min(acc.len())].to_vec(),
+                    },
+                ));
+                events.extend(p.push(Channel::Strain, sb));
+            }
+            events.extend(p.finish());
+            assert_eq!(events.len(), 1, "{speed_kmh} km/h");
+            let e = &events[0];
+            let dt = (t_s(e.peak_time_ns) - top[0]).abs();
+            assert!(dt < 0.01, "{speed_kmh} km/h: peak off by {dt} s");
+            // Peak strain within 0.5 % (observed ≤ 0.3 %: the post-event level still carries
+            // some free vibration).
+            let want_ue = top[1] * b.gauge_c_m / b.ei_nm2 * 1e6;
+            assert!((e.strain_peak_ue - want_ue).abs() < 0.005 * want_ue);
+            // The acceleration read at the reported instant is the simulated one there.
+            let i = ((t_s(e.peak_time_ns)) * 1e4).round() as usize;
+            assert!(
+                (e.accel_at_peak_mps2 - sim[i][3]).abs() < 1e-3,
+                "{speed_kmh} km/h"
+            );
+            // The B-WIM style estimate against the simulated DAF (max total / static then).
+            // It is rough on a 1–2 s event: observed 1.026/1.015, 1.020/1.048, 0.994/1.042,
+            // 1.057/1.085 at 50/72/90/110 km/h, because the 0.5·fn low-pass neither removes
+            // all of the dynamic part nor keeps the static kinks.
+            let daf_true = top[1] / top[2];
+            let d = e.daf_strain_only.unwrap();
+            assert!(
+                (d - daf_true).abs() < 0.06,
+                "{speed_kmh} km/h: {d} vs {daf_true}"
+            );
+        }
     }
 
     #[test]
