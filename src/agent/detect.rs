@@ -34,7 +34,8 @@
 //!   `multiple_presence_min_separation_s` apart with a valley between them below
 //!   `multiple_presence_valley_ratio` × the smaller hump. The separation rule is what keeps
 //!   a BD7 on a 10 m span (one hump per axle group, ≈ 0.3–1 s apart at highway speed) from
-//!   being flagged; it cannot see two vehicles closer than that.
+//!   being flagged: the default 2.5 s covers a 20 m axle spread down to about 30 km/h. It
+//!   cannot see two vehicles closer than that.
 //! - `saturation`: a sample with |x| ≥ `saturation_limit_ue`.
 //! - `gap`: two consecutive samples more than 1.5 periods apart inside the event.
 //! - `truncated`: the stream ended, or `max_event_duration_s` passed, with the event open.
@@ -884,6 +885,30 @@ pub(crate) mod tests {
                     (e.end_ns - e.start_ns) / e.period_ns + 1
                 );
             }
+        }
+    }
+
+    #[test]
+    fn jittered_timestamps_are_gridded_without_losing_the_peak() {
+        // Single samples whose stamps wander ±2 ms around the 10 ms grid (spacing ≤ 14 ms,
+        // under the 1.5-period gap rule).
+        let humps = test_humps();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let jitter = rand_distr::Uniform::new(-2.0e6, 2.0e6).unwrap();
+        let mut d = Detector::new(&DetectorConfig::default());
+        let mut events = Vec::new();
+        for i in 0..8500u64 {
+            let t_ns = (T0 + i * STRAIN_PERIOD_NS) as f64 + jitter.sample(&mut rng);
+            let t = (t_ns - T0 as f64) / 1e9;
+            let v = 20.0 + humps.iter().map(|h| h.at(t)).sum::<f64>();
+            events.extend(d.push_sample(t_ns as u64, STRAIN_PERIOD_NS, v).unwrap());
+        }
+        events.extend(d.finish());
+        assert_eq!(events.len(), humps.len());
+        for (e, h) in events.iter().zip(&humps) {
+            assert!((t_s(e.peak_time_ns) - h.centre_s).abs() < 0.01, "{e:?}");
+            assert!((e.peak_ue - h.amp_ue).abs() < 0.1);
+            assert!(e.flags.is_empty(), "{:?}", e.flags);
         }
     }
 
