@@ -50,6 +50,14 @@ pub enum EstimateError {
         /// The filter error.
         source: FilterError,
     },
+    /// The filter window holds no sample on one side of the peak.
+    #[error("acceleration filter window ±{window_s} s holds no sample on one side of the peak {peak_time_ns} ns")]
+    WindowTooShort {
+        /// Peak instant, ns.
+        peak_time_ns: u64,
+        /// Configured half-width, s.
+        window_s: f64,
+    },
     /// The low-passed strain has no positive maximum.
     #[error("static (low-passed) strain maximum {max_ue} µε is not positive")]
     StaticStrainNonpositive {
@@ -151,10 +159,16 @@ impl Estimator {
         }
         .map_err(filter_err)?;
         let y = sos.filtfilt(&w.values).map_err(filter_err)?;
-        // `window` guarantees the peak lies inside the kept samples.
         let i = w.times_ns.partition_point(|&t| t < peak_time_ns);
         if i < w.times_ns.len() && w.times_ns[i] == peak_time_ns {
             return Ok(y[i]);
+        }
+        if i == 0 || i == w.times_ns.len() {
+            // Only when the window is shorter than the sample spacing.
+            return Err(EstimateError::WindowTooShort {
+                peak_time_ns,
+                window_s: self.cfg.accel_filter_window_s,
+            });
         }
         let (t0, t1) = (w.times_ns[i - 1], w.times_ns[i]);
         let u = (peak_time_ns - t0) as f64 / (t1 - t0) as f64;
@@ -390,6 +404,16 @@ mod tests {
         // |H|² ≈ 0.99 (both edges a factor 2 away).
         let want = 0.05 * (2.0 * PI * 3.39 * t).sin();
         assert!((bp.accel_at(&hist, peak).unwrap() - want).abs() < 2e-3);
+        // A window shorter than the sample spacing is an error, not a panic.
+        let tiny = Estimator::new(
+            &bridge(),
+            &EstimatorConfig {
+                accel_filter: AccelFilter::Lowpass { cutoff_hz: 15.0 },
+                accel_filter_window_s: 1e-3,
+                ..Default::default()
+            },
+        );
+        assert!(tiny.accel_at(&hist, peak).is_err());
         // A window reaching past the data is still read (clipped); a peak past it is not.
         assert!(matches!(
             lp.accel_at(&hist, T0 + 30_000_000_000),

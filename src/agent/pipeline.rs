@@ -279,7 +279,7 @@ impl Pipeline {
         }
         self.counters.events_emitted += 1;
         let event_id = self.next_event_id;
-        self.next_event_id += 1;
+        self.next_event_id = self.next_event_id.saturating_add(1);
         Event {
             bridge: self.bridge.id.clone(),
             event_id,
