@@ -713,6 +713,59 @@ mod tests {
     }
 
     #[test]
+    fn random_garbage_never_panics_and_is_counted() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(99);
+        let mut p = Pipeline::new(AgentConfig::default(), bridge()).unwrap();
+        let (mut n_strain, mut n_accel) = (0u64, 0u64);
+        let mut t = T0;
+        for _ in 0..3000 {
+            t = t.wrapping_add(rng.random_range(0..50_000_000));
+            let t0_ns = match rng.random_range(0..20) {
+                0 => rng.random(),
+                1 => t.saturating_sub(rng.random_range(0..10_000_000_000)),
+                _ => t,
+            };
+            let period_ns = match rng.random_range(0..10) {
+                0 => 0,
+                1 => 1,
+                2 => rng.random(),
+                _ => 10_000_000,
+            };
+            let values: Vec<f64> = (0..rng.random_range(0..60))
+                .map(|_| match rng.random_range(0..40) {
+                    0 => f64::NAN,
+                    1 => f64::INFINITY,
+                    2 => -1e300,
+                    3 => 1e300,
+                    _ => rng.random_range(-50.0..400.0),
+                })
+                .collect();
+            let batch = SampleBatch {
+                t0_ns,
+                period_ns,
+                values,
+            };
+            if rng.random_bool(0.5) {
+                n_strain += batch.values.len() as u64;
+                p.push(Channel::Strain, &batch);
+            } else {
+                n_accel += batch.values.len() as u64;
+                p.push(Channel::Accel, &batch);
+            }
+        }
+        p.finish();
+        let c = p.counters();
+        assert_eq!(
+            (c.strain_samples_in, c.accel_samples_in),
+            (n_strain, n_accel)
+        );
+        assert!(c.strain_rejected.total() > 0 && c.accel_rejected.total() > 0);
+        assert!(c.events_detected > 0 && c.strain_clock_resyncs > 0);
+        assert_eq!(c.events_emitted, c.events_detected);
+    }
+
+    #[test]
     fn invalid_config_and_bridge_list_every_error() {
         let mut cfg = AgentConfig::default();
         cfg.detector.threshold_ue = -3.0;
