@@ -1,0 +1,1177 @@
+//! Strain event detector: finds each vehicle's passage in the midspan soffit strain (µε) and
+//! the instant and value of its maximum, which thesis Section 8.6 uses as the maximum total
+//! moment (Eq. 8.6, `M_total = E·I·ε/c`).
+//!
+//! # State machine (sample by sample)
+//! - **Idle**: an exponential baseline follows slow drift (temperature, zero offset):
+//!   `b ← b + α·(x − b)`, `α = max(1/n, 1 − exp(−Δt/τ))` (a running mean for the first
+//!   samples, so it settles quickly). It moves only while no event is open.
+//! - **Active**: opened when `x − b > threshold`; the last `pre_trigger_s` of samples are
+//!   taken into the event. It ends when `x − b < threshold·hysteresis` has held for
+//!   `hold_s` (end instant = first sample below).
+//! - **Post**: `post_trigger_s` more samples are kept; a new crossing of the threshold
+//!   re-opens the same event.
+//!
+//! # Peak
+//! The event's own baseline is a straight line from the mean of the first half of the
+//! pre-trigger window to the mean of the second half of the post-trigger window, so a linear
+//! drift does not bias the peak (falls back to the tracker value when a window is short).
+//! When the bridge's fn is given ([`Detector::with_vibration_hz`]) each mean is taken over a
+//! whole number of vibration periods, so the free vibration a vehicle leaves behind does
+//! not tilt the line.
+//! The peak is the largest `x − baseline(t)`, refined from the contiguous samples within
+//! `peak_fit_drop_fraction` of it by the better of two least-squares local models
+//! ([`refine_peak`]): a parabola (smooth crest) or a "tent" of two lines (the kink when an
+//! axle is at midspan). The refinement is kept because it helps: the test
+//! `peak_refinement_beats_the_largest_sample` shows the largest sample of a noisy flat top
+//! is on average 1.5 samples off the true maximum, the fitted vertex a tenth of that; the
+//! pipeline test against a moving-load simulation checks kinked maxima.
+//!
+//! # Flags
+//! - `multiple_presence`: the event's excess strain, low-passed (zero-phase) at
+//!   `multiple_presence_lowpass_hz` (below the lowest DLS fn, so bridge vibration makes no
+//!   humps), has two humps above the threshold that are at least
+//!   `multiple_presence_min_separation_s` apart with a valley between them below
+//!   `multiple_presence_valley_ratio` × the smaller hump. The separation rule is what keeps
+//!   a BD7 on a 10 m span (one hump per axle group, ≈ 0.3–1 s apart at highway speed) from
+//!   being flagged: the default 2.5 s covers a 20 m axle spread down to about 30 km/h. It
+//!   cannot see two vehicles closer than that.
+//! - `saturation`: a sample with |x| ≥ `saturation_limit_ue`.
+//! - `gap`: two consecutive samples more than 1.5 periods apart inside the event.
+//! - `truncated`: the stream ended, or `max_event_duration_s` passed, with the event open.
+//!   After a forced close the baseline is re-seeded (a step in the zero is not a vehicle).
+//!
+//! Samples are stored as received and put on a uniform grid (`t0_ns + k·period_ns`, linear
+//! interpolation) when the event is emitted, so jitter and gaps do not break the filters.
+//!
+//! Non-finite samples and timestamps that do not increase are rejected with a
+//! [`DetectError`] and otherwise ignored. A forward jump longer than
+//! `max_event_duration_s` closes an open event first (`truncated`). When the rejected
+//! "backwards" samples keep coming, increasing, for the clock-resync time (a clock stepped
+//! back, or one bogus far-future timestamp was accepted), the detector closes what is open
+//! and starts a new timeline, so one bad timestamp cannot silence the channel for ever.
+
+use super::config::DetectorConfig;
+use super::filter::Sos;
+use super::{s_to_ns, Clock, ClockGuard, Flag, NS_PER_S};
+use crate::signal::SampleBatch;
+use std::collections::VecDeque;
+
+/// A strain sample the detector rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetectError {
+    /// NaN or ±inf.
+    #[error("strain sample at {t_ns} ns is not finite ({value})")]
+    NonFinite {
+        /// Sample time, ns.
+        t_ns: u64,
+        /// The value.
+        value: f64,
+    },
+    /// Timestamp not after the previous accepted one (backwards or duplicated).
+    #[error("strain sample at {t_ns} ns is not after the previous one at {last_ns} ns")]
+    NotIncreasing {
+        /// Sample time, ns.
+        t_ns: u64,
+        /// Last accepted sample time, ns.
+        last_ns: u64,
+    },
+    /// `t0 + i·period` overflows u64.
+    #[error("strain sample {index} of batch t0 = {t0_ns} ns (period {period_ns} ns) overflows the time range")]
+    TimeOutOfRange {
+        /// Batch start, ns.
+        t0_ns: u64,
+        /// Batch period, ns.
+        period_ns: u64,
+        /// Sample index in the batch.
+        index: usize,
+    },
+}
+
+/// One detected vehicle passage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectedEvent {
+    /// First kept sample (pre-trigger included), ns.
+    pub start_ns: u64,
+    /// Last kept sample (post-trigger included), ns.
+    pub end_ns: u64,
+    /// Instant of maximum excess strain, ns (refined, see the module doc).
+    pub peak_time_ns: u64,
+    /// Maximum of strain − baseline, µε.
+    pub peak_ue: f64,
+    /// Baseline at the peak instant, µε.
+    pub baseline_ue: f64,
+    /// Slope of the event baseline, µε/s (`baseline(t) = baseline_ue + slope·(t − peak)`).
+    pub baseline_slope_ue_per_s: f64,
+    /// The event's raw strain on a uniform grid, µε (pre/post-trigger included).
+    pub samples: Vec<f64>,
+    /// Time of `samples[0]`, ns.
+    pub t0_ns: u64,
+    /// Grid period of `samples`, ns.
+    pub period_ns: u64,
+    /// Conditions found (multiple presence, saturation, gap, truncated).
+    pub flags: Vec<Flag>,
+}
+
+impl DetectedEvent {
+    /// Baseline at `t_ns`, µε.
+    pub fn baseline_at(&self, t_ns: u64) -> f64 {
+        let dt_s = (t_ns as f64 - self.peak_time_ns as f64) / NS_PER_S;
+        self.baseline_ue + self.baseline_slope_ue_per_s * dt_s
+    }
+
+    /// `samples − baseline(t)`, µε.
+    pub fn excess(&self) -> Vec<f64> {
+        self.samples
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v - self.baseline_at(self.t0_ns + k as u64 * self.period_ns))
+            .collect()
+    }
+
+    /// Sample rate of `samples`, Hz.
+    pub fn rate_hz(&self) -> f64 {
+        NS_PER_S / self.period_ns as f64
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Pt {
+    t: u64,
+    v: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    Active,
+    Post { until: u64 },
+}
+
+#[derive(Debug, Clone)]
+struct Open {
+    pts: Vec<Pt>,
+    /// Tracker baseline frozen at the trigger.
+    b: f64,
+    trigger_ns: u64,
+    below_since: Option<u64>,
+    phase: Phase,
+}
+
+/// The detector. Feed it with [`Detector::push_batch`] or [`Detector::push_sample`].
+#[derive(Debug, Clone)]
+pub struct Detector {
+    cfg: DetectorConfig,
+    pre_ns: u64,
+    post_ns: u64,
+    hold_ns: u64,
+    min_ns: u64,
+    max_ns: u64,
+    baseline: Option<f64>,
+    n_baseline: u64,
+    clock: ClockGuard,
+    period_ns: u64,
+    ring: VecDeque<Pt>,
+    open: Option<Open>,
+    discarded_short: u64,
+    cycle_ns: Option<u64>,
+}
+
+impl Detector {
+    /// A detector with validated settings.
+    pub fn new(cfg: &DetectorConfig) -> Self {
+        Self {
+            cfg: cfg.clone(),
+            pre_ns: s_to_ns(cfg.pre_trigger_s),
+            post_ns: s_to_ns(cfg.post_trigger_s),
+            hold_ns: s_to_ns(cfg.hold_s),
+            min_ns: s_to_ns(cfg.min_event_duration_s),
+            max_ns: s_to_ns(cfg.max_event_duration_s),
+            baseline: None,
+            n_baseline: 0,
+            clock: ClockGuard::new(super::DEFAULT_CLOCK_RESYNC_S),
+            period_ns: 0,
+            ring: VecDeque::new(),
+            open: None,
+            discarded_short: 0,
+            cycle_ns: None,
+        }
+    }
+
+    /// Excursions discarded as shorter than `min_event_duration_s`.
+    pub fn discarded_short(&self) -> u64 {
+        self.discarded_short
+    }
+
+    /// Whether an event is open.
+    pub fn is_open(&self) -> bool {
+        self.open.is_some()
+    }
+
+    /// After this long of consistently increasing samples that are all behind the last
+    /// accepted one, the detector starts a new timeline (see the module doc).
+    pub fn with_clock_resync_s(mut self, resync_s: f64) -> Self {
+        self.clock = ClockGuard::new(resync_s);
+        self
+    }
+
+    /// The bridge vibrates at `fn_hz`: the event baseline levels are averaged over whole
+    /// periods of it (see the module doc).
+    pub fn with_vibration_hz(mut self, fn_hz: f64) -> Self {
+        self.cycle_ns = (fn_hz.is_finite() && fn_hz > 0.0).then(|| s_to_ns(1.0 / fn_hz));
+        self
+    }
+
+    /// Time of the last accepted sample, ns.
+    pub fn last_time_ns(&self) -> Option<u64> {
+        self.clock.last_ns()
+    }
+
+    /// Times the clock was found stepped back and a new timeline started.
+    pub fn clock_resyncs(&self) -> u64 {
+        self.clock.resyncs()
+    }
+
+    /// Current tracker baseline, µε.
+    pub fn baseline_ue(&self) -> Option<f64> {
+        self.baseline
+    }
+
+    /// Feeds a batch; returns the events it completed and the rejected samples with their
+    /// index in the batch.
+    pub fn push_batch(
+        &mut self,
+        batch: &SampleBatch,
+    ) -> (Vec<DetectedEvent>, Vec<(usize, DetectError)>) {
+        let mut events = Vec::new();
+        let mut rejected = Vec::new();
+        for (i, &v) in batch.values.iter().enumerate() {
+            let r = match super::batch_time_ns(batch, i) {
+                Some(t) => self.push_sample(t, batch.period_ns, v),
+                None => Err(DetectError::TimeOutOfRange {
+                    t0_ns: batch.t0_ns,
+                    period_ns: batch.period_ns,
+                    index: i,
+                }),
+            };
+            match r {
+                Ok(Some(e)) => events.push(e),
+                Ok(None) => {}
+                Err(e) => rejected.push((i, e)),
+            }
+        }
+        (events, rejected)
+    }
+
+    /// Feeds one sample (`period_ns` is its batch's nominal period; 0 = keep the last).
+    pub fn push_sample(
+        &mut self,
+        t_ns: u64,
+        period_ns: u64,
+        value: f64,
+    ) -> Result<Option<DetectedEvent>, DetectError> {
+        if !value.is_finite() {
+            return Err(DetectError::NonFinite { t_ns, value });
+        }
+        let prev = self.clock.last_ns();
+        let mut flushed = None;
+        match self.clock.check(t_ns) {
+            Clock::Behind { last_ns } => {
+                return Err(DetectError::NotIncreasing { t_ns, last_ns });
+            }
+            Clock::Resync => {
+                tracing::warn!(
+                    t_ns,
+                    last_ns = prev,
+                    "strain clock stepped back: new timeline"
+                );
+                flushed = self.restart();
+            }
+            Clock::Ok => {
+                // A jump longer than any event: close what is open before the grid would
+                // have to bridge it, and let the baseline settle afresh.
+                if prev.is_some_and(|p| t_ns - p > self.max_ns) {
+                    flushed = self.restart();
+                }
+            }
+        }
+        let dt_ns = prev.map_or(0, |p| t_ns.saturating_sub(p));
+        if period_ns > 0 {
+            self.period_ns = period_ns;
+        }
+        // After a close `open` is `None`, so this step cannot emit a second event.
+        let ev = self.step(t_ns, value, dt_ns);
+        Ok(flushed.or(ev))
+    }
+
+    fn step(&mut self, t_ns: u64, value: f64, dt_ns: u64) -> Option<DetectedEvent> {
+        let b = *self.baseline.get_or_insert(value);
+        let pt = Pt { t: t_ns, v: value };
+        self.ring.push_back(pt);
+        while self
+            .ring
+            .front()
+            .is_some_and(|p| p.t.saturating_add(self.pre_ns) < t_ns)
+        {
+            self.ring.pop_front();
+        }
+
+        let thr = self.cfg.threshold_ue;
+        let end_level = thr * self.cfg.hysteresis;
+        let Some(open) = self.open.as_mut() else {
+            if value - b > thr {
+                self.open = Some(Open {
+                    pts: self.ring.iter().copied().collect(),
+                    b,
+                    trigger_ns: t_ns,
+                    below_since: None,
+                    phase: Phase::Active,
+                });
+            } else {
+                self.n_baseline += 1;
+                let tau_ns = self.cfg.baseline_time_constant_s * NS_PER_S;
+                let alpha =
+                    (1.0 / self.n_baseline as f64).max(1.0 - (-(dt_ns as f64) / tau_ns).exp());
+                self.baseline = Some(b + alpha * (value - b));
+            }
+            return None;
+        };
+
+        open.pts.push(pt);
+        let excess = value - open.b;
+        match open.phase {
+            Phase::Active => {
+                if excess >= end_level {
+                    open.below_since = None;
+                } else {
+                    let since = *open.below_since.get_or_insert(t_ns);
+                    if t_ns - since >= self.hold_ns {
+                        open.phase = Phase::Post {
+                            until: since.saturating_add(self.post_ns).max(t_ns),
+                        };
+                    }
+                }
+            }
+            Phase::Post { .. } if excess > thr => {
+                open.phase = Phase::Active;
+                open.below_since = None;
+            }
+            Phase::Post { .. } => {}
+        }
+        let done = matches!(open.phase, Phase::Post { until } if t_ns >= until);
+        if done {
+            return self.close(false);
+        }
+        if t_ns - open.pts[0].t > self.max_ns {
+            let ev = self.close(true);
+            // Re-seed: whatever level the strain stepped to is the new zero.
+            self.baseline = Some(value);
+            self.n_baseline = 1;
+            self.ring.clear();
+            return ev;
+        }
+        None
+    }
+
+    /// New timeline: closes what is open (`truncated`), forgets the pre-trigger samples and
+    /// re-seeds the baseline from the next sample.
+    fn restart(&mut self) -> Option<DetectedEvent> {
+        let ev = self.close(true);
+        self.ring.clear();
+        self.baseline = None;
+        self.n_baseline = 0;
+        ev
+    }
+
+    /// End of stream: the open event, if any, flagged `truncated` unless it had ended and
+    /// was only collecting post-trigger samples.
+    pub fn finish(&mut self) -> Option<DetectedEvent> {
+        let truncated = matches!(self.open.as_ref()?.phase, Phase::Active);
+        self.close(truncated)
+    }
+
+    fn close(&mut self, truncated: bool) -> Option<DetectedEvent> {
+        let open = self.open.take()?;
+        let last = *open.pts.last()?;
+        let above_until = open.below_since.unwrap_or(last.t);
+        if above_until.saturating_sub(open.trigger_ns) < self.min_ns {
+            self.discarded_short += 1;
+            return None;
+        }
+        let ev = build_event(
+            &self.cfg,
+            &open,
+            self.period_ns,
+            (self.pre_ns, self.post_ns),
+            self.cycle_ns,
+            truncated,
+        );
+        // Re-seed the tracker with the level after the event (it was frozen during it).
+        if !truncated {
+            if let Some(e) = &ev {
+                self.baseline = Some(e.baseline_at(e.end_ns));
+            }
+        }
+        ev
+    }
+}
+
+/// Mean time and value of the grid samples `y[k]` (at `t0 + k·period`) in `[lo, hi]`, if
+/// there are at least 3. With `cycle_ns`, the window is shortened to a whole number of
+/// cycles (when it holds at least one), keeping the end given by `keep_start`, so a
+/// vibration at that period averages out.
+fn mean_level(
+    y: &[f64],
+    (t0, period): (u64, u64),
+    (lo, hi): (u64, u64),
+    cycle_ns: Option<u64>,
+    keep_start: bool,
+) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (lo.max(t0), hi);
+    if let Some(c) = cycle_ns.filter(|&c| c > 0 && hi >= lo && hi - lo >= c) {
+        let len = (hi - lo) / c * c;
+        if keep_start {
+            hi = lo + len;
+        } else {
+            lo = hi - len;
+        }
+    }
+    if hi < lo {
+        return None;
+    }
+    // Grid samples k with lo ≤ t0 + k·period < hi (half-open: whole cycles exactly).
+    let k0 = (lo - t0).div_ceil(period) as usize;
+    let k1 = ((hi - t0).div_ceil(period) as usize).min(y.len());
+    if k1 < k0 + 3 {
+        return None;
+    }
+    let n = (k1 - k0) as f64;
+    let t = t0 as f64 + (k0 + k1 - 1) as f64 / 2.0 * period as f64;
+    Some((t, y[k0..k1].iter().sum::<f64>() / n))
+}
+
+fn build_event(
+    cfg: &DetectorConfig,
+    open: &Open,
+    nominal_period_ns: u64,
+    (pre_ns, post_ns): (u64, u64),
+    cycle_ns: Option<u64>,
+    truncated: bool,
+) -> Option<DetectedEvent> {
+    let pts = &open.pts;
+    let (first, last) = (*pts.first()?, *pts.last()?);
+    let mut flags = Vec::new();
+    let median_spacing = || {
+        let mut d: Vec<u64> = pts.windows(2).map(|w| w[1].t - w[0].t).collect();
+        d.sort_unstable();
+        d.get(d.len() / 2).copied().unwrap_or(1).max(1)
+    };
+    // The grid is never much longer than the samples received: an absurd nominal period
+    // (or none) falls back to the median spacing, and the length is capped.
+    let span = last.t - first.t;
+    let max_len = 4 * pts.len() as u64 + 16;
+    let mut period_ns = nominal_period_ns;
+    if period_ns == 0 || span / period_ns >= max_len {
+        period_ns = median_spacing();
+    }
+    if span / period_ns >= max_len {
+        period_ns = span / (max_len - 1) + 1;
+    }
+    if pts
+        .windows(2)
+        .any(|w| (w[1].t - w[0].t).saturating_mul(2) > period_ns.saturating_mul(3))
+    {
+        flags.push(Flag::Gap);
+    }
+    if pts.iter().any(|p| p.v.abs() >= cfg.saturation_limit_ue) {
+        flags.push(Flag::Saturation);
+    }
+    if truncated {
+        flags.push(Flag::Truncated);
+    }
+
+    // Uniform grid by linear interpolation between the received samples.
+    let n = ((last.t - first.t) / period_ns) as usize + 1;
+    let mut samples = Vec::with_capacity(n);
+    let mut j = 0;
+    for k in 0..n {
+        let t = first.t + k as u64 * period_ns;
+        while j + 1 < pts.len() && pts[j + 1].t <= t {
+            j += 1;
+        }
+        let (p0, p1) = (pts[j], pts[(j + 1).min(pts.len() - 1)]);
+        samples.push(if p1.t == p0.t || t <= p0.t {
+            p0.v
+        } else {
+            p0.v + (p1.v - p0.v) * (t - p0.t) as f64 / (p1.t - p0.t) as f64
+        });
+    }
+
+    // Event baseline: line from the early pre-trigger level to the late post-trigger level,
+    // each averaged over whole cycles of the bridge's vibration when fn is known.
+    let level = |lo, hi, keep_start| {
+        mean_level(
+            &samples,
+            (first.t, period_ns),
+            (lo, hi),
+            cycle_ns,
+            keep_start,
+        )
+    };
+    let pre = level(first.t, open.trigger_ns.saturating_sub(pre_ns / 2), true)
+        .filter(|_| open.trigger_ns - first.t >= pre_ns.saturating_sub(period_ns))
+        .unwrap_or((first.t as f64, open.b));
+    let post = match open.phase {
+        Phase::Post { .. } if !truncated => {
+            level(last.t.saturating_sub(post_ns / 2), last.t + 1, false)
+        }
+        _ => None,
+    };
+    let slope_per_ns = match post {
+        Some((tb, vb)) if tb > pre.0 => (vb - pre.1) / (tb - pre.0),
+        _ => 0.0,
+    };
+    let base = |t: f64| pre.1 + slope_per_ns * (t - pre.0);
+    let base_k = |k: usize| base((first.t + k as u64 * period_ns) as f64);
+    let excess: Vec<f64> = samples
+        .iter()
+        .enumerate()
+        .map(|(k, v)| v - base_k(k))
+        .collect();
+
+    let kmax = (0..n).max_by(|&a, &b| excess[a].total_cmp(&excess[b]))?;
+    let max_half = (cfg.peak_fit_max_half_window_s * NS_PER_S / period_ns as f64) as usize;
+    let (kpeak, peak_ue) = refine_peak(&excess, kmax, cfg.peak_fit_drop_fraction, max_half)
+        .unwrap_or((kmax as f64, excess[kmax]));
+    let peak_time_ns = (first.t as f64 + kpeak * period_ns as f64).round() as u64;
+
+    if count_humps(cfg, &excess, period_ns) >= 2 {
+        flags.push(Flag::MultiplePresence);
+    }
+    flags.sort();
+    Some(DetectedEvent {
+        start_ns: first.t,
+        end_ns: last.t,
+        peak_time_ns,
+        peak_ue,
+        baseline_ue: base(peak_time_ns as f64),
+        baseline_slope_ue_per_s: slope_per_ns * NS_PER_S,
+        samples,
+        t0_ns: first.t,
+        period_ns,
+        flags,
+    })
+}
+
+/// Refines the peak at sample `kmax` of `e` from the contiguous samples within
+/// `drop·|e[kmax]|` of it (symmetric window, at most `max_half` each side, at least one).
+///
+/// Two local models are fitted by least squares and the better one is used:
+/// - a parabola `c0 + c1·x + c2·x²` (smooth crest: a first-mode response on the static
+///   hump), recentred once on its vertex;
+/// - a "tent", two lines meeting at a free breakpoint within two samples of `kmax` (the kink
+///   when an axle crosses midspan: the static midspan moment of point loads is piecewise
+///   linear in time, and its maximum is often at such a kink).
+///
+/// The tent (which needs a window of at least five samples) is chosen when its residual is
+/// below half the parabola's (it has one more free parameter). Returns the peak position (fractional sample index) and value, or `None` if
+/// neither fit is a maximum inside its window.
+pub fn refine_peak(e: &[f64], kmax: usize, drop: f64, max_half: usize) -> Option<(f64, f64)> {
+    if drop <= 0.0 || max_half == 0 || e.len() < 3 {
+        return None;
+    }
+    let floor = e[kmax] - drop * e[kmax].abs();
+    let parabola = fit_parabola(e, kmax, floor, max_half);
+    // The tent has four parameters with its breakpoint: it needs at least five points.
+    let tent = half_window(e, kmax, floor, max_half)
+        .filter(|&h| h >= 2)
+        .and_then(|h| fit_tent(e, kmax, h));
+    match (parabola, tent) {
+        (Some(p), Some(t)) if t.rss < 0.5 * p.rss => Some((t.x, t.value)),
+        (Some(p), _) => Some((p.x, p.value)),
+        (None, t) => t.map(|t| (t.x, t.value)),
+    }
+}
+
+/// A local fit of the peak: position (fractional index), value, residual sum of squares.
+#[derive(Debug, Clone, Copy)]
+struct PeakFit {
+    x: f64,
+    value: f64,
+    rss: f64,
+}
+
+/// Half-width of the symmetric window of samples `≥ floor` around `centre` (≥ 1), or `None`
+/// at the edges.
+fn half_window(e: &[f64], centre: usize, floor: f64, max_half: usize) -> Option<usize> {
+    if centre == 0 || centre + 1 >= e.len() {
+        return None;
+    }
+    let mut left = 1;
+    while left < max_half && centre > left && e[centre - left - 1] >= floor {
+        left += 1;
+    }
+    let mut right = 1;
+    while right < max_half && centre + right + 1 < e.len() && e[centre + right + 1] >= floor {
+        right += 1;
+    }
+    Some(left.min(right))
+}
+
+/// Solves the symmetric 3×3 system `m·c = r` by Cramer's rule.
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let det3 = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det3(m);
+    if d.abs() < 1e-300 || !d.is_finite() {
+        return None;
+    }
+    let mut c = [0.0; 3];
+    for (j, cj) in c.iter_mut().enumerate() {
+        let mut mj = m;
+        for i in 0..3 {
+            mj[i][j] = r[i];
+        }
+        *cj = det3(mj) / d;
+    }
+    Some(c)
+}
+
+/// Least-squares fit of `y ≈ c·basis(x)` over `x = −h..=h` around `centre`.
+fn fit3(
+    e: &[f64],
+    centre: usize,
+    h: usize,
+    basis: impl Fn(f64) -> [f64; 3],
+) -> Option<([f64; 3], f64)> {
+    let (mut m, mut r) = ([[0.0; 3]; 3], [0.0; 3]);
+    let points = || (-(h as i64)..=h as i64).map(|x| (x as f64, e[(centre as i64 + x) as usize]));
+    for (x, y) in points() {
+        let b = basis(x);
+        for i in 0..3 {
+            r[i] += b[i] * y;
+            for j in 0..3 {
+                m[i][j] += b[i] * b[j];
+            }
+        }
+    }
+    let c = solve3(m, r)?;
+    let rss = points()
+        .map(|(x, y)| {
+            let b = basis(x);
+            (y - c[0] * b[0] - c[1] * b[1] - c[2] * b[2]).powi(2)
+        })
+        .sum();
+    Some((c, rss))
+}
+
+fn fit_parabola(e: &[f64], kmax: usize, floor: f64, max_half: usize) -> Option<PeakFit> {
+    let mut centre = kmax;
+    let mut best = None;
+    for _ in 0..2 {
+        let Some(h) = half_window(e, centre, floor, max_half) else {
+            return best;
+        };
+        let (c, rss) = fit3(e, centre, h, |x| [1.0, x, x * x])?;
+        if c[2].partial_cmp(&0.0) != Some(std::cmp::Ordering::Less) {
+            return best;
+        }
+        let xv = -c[1] / (2.0 * c[2]);
+        if xv.abs() > h as f64 {
+            return best;
+        }
+        best = Some(PeakFit {
+            x: centre as f64 + xv,
+            value: c[0] + c[1] * xv + c[2] * xv * xv,
+            rss,
+        });
+        let next = (centre as f64 + xv).round() as usize;
+        if next == centre {
+            break;
+        }
+        centre = next;
+    }
+    best
+}
+
+fn fit_tent(e: &[f64], kmax: usize, h: usize) -> Option<PeakFit> {
+    // Breakpoints every 1/50 sample within ±2 samples, at least half a sample inside.
+    let reach = (h as f64 - 0.5).min(2.0);
+    let steps = (reach * 50.0).round() as i64;
+    let mut best: Option<PeakFit> = None;
+    for k in -steps..=steps {
+        let x0 = k as f64 / 50.0;
+        let Some((c, rss)) = fit3(e, kmax, h, |x| [1.0, (x - x0).min(0.0), (x - x0).max(0.0)])
+        else {
+            continue;
+        };
+        // A maximum: rising into the breakpoint, falling after it.
+        if c[1] > 0.0 && c[2] < 0.0 && best.map_or(true, |b| rss < b.rss) {
+            best = Some(PeakFit {
+                x: kmax as f64 + x0,
+                value: c[0],
+                rss,
+            });
+        }
+    }
+    best
+}
+
+/// Number of distinct humps (see the module doc) in the excess strain.
+fn count_humps(cfg: &DetectorConfig, excess: &[f64], period_ns: u64) -> usize {
+    let fs = NS_PER_S / period_ns as f64;
+    let smooth = Sos::lowpass(4, cfg.multiple_presence_lowpass_hz, fs)
+        .and_then(|f| f.filtfilt(excess))
+        .unwrap_or_else(|_| excess.to_vec());
+    let min_sep = (cfg.multiple_presence_min_separation_s * fs).round() as usize;
+    let mut humps = 0;
+    // Current hump (index, height) and the lowest point since it.
+    let mut cur: Option<(usize, f64)> = None;
+    let mut valley = f64::INFINITY;
+    for k in 1..smooth.len().saturating_sub(1) {
+        let v = smooth[k];
+        valley = valley.min(v);
+        let is_max = v > smooth[k - 1] && v >= smooth[k + 1] && v > cfg.threshold_ue;
+        if !is_max {
+            continue;
+        }
+        match cur {
+            None => {
+                humps = 1;
+                cur = Some((k, v));
+            }
+            Some((kc, vc)) => {
+                let distinct =
+                    valley < cfg.multiple_presence_valley_ratio * vc.min(v) && k - kc >= min_sep;
+                if distinct {
+                    humps += 1;
+                    cur = Some((k, v));
+                } else if v > vc {
+                    cur = Some((k, v));
+                } else {
+                    continue;
+                }
+            }
+        }
+        valley = f64::INFINITY;
+    }
+    humps
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    use std::f64::consts::PI;
+
+    pub const T0: u64 = 1_700_000_000_000_000_000;
+    pub const STRAIN_PERIOD_NS: u64 = 10_000_000;
+
+    /// A half-sine hump of `amp_ue` centred at `centre_s` lasting `dur_s`.
+    #[derive(Debug, Clone, Copy)]
+    pub struct Hump {
+        pub centre_s: f64,
+        pub dur_s: f64,
+        pub amp_ue: f64,
+    }
+
+    impl Hump {
+        pub fn at(&self, t_s: f64) -> f64 {
+            let u = (t_s - self.centre_s) / self.dur_s + 0.5;
+            if (0.0..=1.0).contains(&u) {
+                self.amp_ue * (PI * u).sin()
+            } else {
+                0.0
+            }
+        }
+    }
+
+    /// Humps + linear drift + white noise at 100 Hz for `dur_s`, from T0.
+    pub fn strain_signal(humps: &[Hump], dur_s: f64, noise_ue: f64, seed: u64) -> Vec<f64> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let noise = Normal::new(0.0, noise_ue).unwrap();
+        let n = (dur_s * 100.0) as usize;
+        (0..n)
+            .map(|i| {
+                let t = i as f64 * 0.01;
+                let drift = 20.0 + 0.03 * t;
+                drift + humps.iter().map(|h| h.at(t)).sum::<f64>() + noise.sample(&mut rng)
+            })
+            .collect()
+    }
+
+    pub fn batches_of(values: &[f64], size: usize) -> Vec<SampleBatch> {
+        values
+            .chunks(size)
+            .enumerate()
+            .map(|(k, c)| SampleBatch {
+                t0_ns: T0 + (k * size) as u64 * STRAIN_PERIOD_NS,
+                period_ns: STRAIN_PERIOD_NS,
+                values: c.to_vec(),
+            })
+            .collect()
+    }
+
+    pub fn test_humps() -> Vec<Hump> {
+        vec![
+            Hump {
+                centre_s: 12.0,
+                dur_s: 2.0,
+                amp_ue: 100.0,
+            },
+            Hump {
+                centre_s: 25.337,
+                dur_s: 3.0,
+                amp_ue: 60.0,
+            },
+            Hump {
+                centre_s: 40.123,
+                dur_s: 1.5,
+                amp_ue: 150.0,
+            },
+            Hump {
+                centre_s: 55.5,
+                dur_s: 2.5,
+                amp_ue: 80.0,
+            },
+            Hump {
+                centre_s: 70.006,
+                dur_s: 1.2,
+                amp_ue: 200.0,
+            },
+        ]
+    }
+
+    fn run(cfg: &DetectorConfig, values: &[f64], size: usize) -> (Vec<DetectedEvent>, Detector) {
+        let mut d = Detector::new(cfg);
+        let mut out = Vec::new();
+        for b in batches_of(values, size) {
+            let (ev, rej) = d.push_batch(&b);
+            assert!(rej.is_empty());
+            out.extend(ev);
+        }
+        out.extend(d.finish());
+        (out, d)
+    }
+
+    fn t_s(t_ns: u64) -> f64 {
+        (t_ns - T0) as f64 / 1e9
+    }
+
+    #[test]
+    fn every_hump_is_detected_once_with_its_peak() {
+        let humps = test_humps();
+        let x = strain_signal(&humps, 85.0, 0.1, 7);
+        for size in [1, 17, 100] {
+            let (events, d) = run(&DetectorConfig::default(), &x, size);
+            assert_eq!(events.len(), humps.len(), "batch size {size}");
+            assert_eq!(d.discarded_short(), 0);
+            for (e, h) in events.iter().zip(&humps) {
+                // The event spans the hump, pre/post included, and nothing else.
+                assert!(t_s(e.start_ns) < h.centre_s - h.dur_s / 2.0);
+                assert!(t_s(e.end_ns) > h.centre_s + h.dur_s / 2.0);
+                let dt = (t_s(e.peak_time_ns) - h.centre_s).abs();
+                assert!(dt < 0.01, "peak time off by {dt} s for {h:?}");
+                assert!((e.peak_ue - h.amp_ue).abs() < 0.3, "{} vs {h:?}", e.peak_ue);
+                let drift = 20.0 + 0.03 * h.centre_s;
+                assert!((e.baseline_ue - drift).abs() < 0.1, "{}", e.baseline_ue);
+                assert!(e.flags.is_empty(), "{:?}", e.flags);
+                assert_eq!(e.period_ns, STRAIN_PERIOD_NS);
+                assert_eq!(
+                    e.samples.len() as u64,
+                    (e.end_ns - e.start_ns) / e.period_ns + 1
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn jittered_timestamps_are_gridded_without_losing_the_peak() {
+        // Single samples whose stamps wander ±2 ms around the 10 ms grid (spacing ≤ 14 ms,
+        // under the 1.5-period gap rule).
+        let humps = test_humps();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let jitter = rand_distr::Uniform::new(-2.0e6, 2.0e6).unwrap();
+        let mut d = Detector::new(&DetectorConfig::default());
+        let mut events = Vec::new();
+        for i in 0..8500u64 {
+            let t_ns = (T0 + i * STRAIN_PERIOD_NS) as f64 + jitter.sample(&mut rng);
+            let t = (t_ns - T0 as f64) / 1e9;
+            let v = 20.0 + humps.iter().map(|h| h.at(t)).sum::<f64>();
+            events.extend(d.push_sample(t_ns as u64, STRAIN_PERIOD_NS, v).unwrap());
+        }
+        events.extend(d.finish());
+        assert_eq!(events.len(), humps.len());
+        for (e, h) in events.iter().zip(&humps) {
+            assert!((t_s(e.peak_time_ns) - h.centre_s).abs() < 0.01, "{e:?}");
+            assert!((e.peak_ue - h.amp_ue).abs() < 0.1);
+            assert!(e.flags.is_empty(), "{:?}", e.flags);
+        }
+    }
+
+    #[test]
+    fn quiet_signal_with_drift_gives_no_event() {
+        let x = strain_signal(&[], 120.0, 1.0, 3);
+        let (events, d) = run(&DetectorConfig::default(), &x, 50);
+        assert!(events.is_empty());
+        assert_eq!(d.discarded_short(), 0);
+    }
+
+    #[test]
+    fn peak_refinement_beats_the_largest_sample() {
+        // Many flat-topped humps with noise: compare the largest sample with the vertex.
+        let (mut raw_err, mut fit_err, mut worst_fit) = (0.0, 0.0, 0.0f64);
+        let mut n = 0.0;
+        for seed in 0..20u64 {
+            let h = Hump {
+                centre_s: 10.0 + 0.00137 * seed as f64,
+                dur_s: 2.0 + 0.1 * seed as f64,
+                amp_ue: 60.0 + 5.0 * seed as f64,
+            };
+            let x = strain_signal(&[h], 20.0, 0.1, seed);
+            let mut cfg = DetectorConfig::default();
+            let (e, _) = run(&cfg, &x, 64);
+            cfg.peak_fit_drop_fraction = 0.0;
+            let (r, _) = run(&cfg, &x, 64);
+            let fe = (t_s(e[0].peak_time_ns) - h.centre_s).abs();
+            raw_err += (t_s(r[0].peak_time_ns) - h.centre_s).abs();
+            fit_err += fe;
+            worst_fit = worst_fit.max(fe);
+            n += 1.0;
+        }
+        let (raw_err, fit_err) = (raw_err / n, fit_err / n);
+        assert!(worst_fit < 0.01, "refined peak off by {worst_fit} s");
+        assert!(
+            fit_err < raw_err / 3.0,
+            "fit {fit_err} s vs raw {raw_err} s"
+        );
+        assert!(
+            raw_err > 0.01,
+            "raw {raw_err} s: the test would not show anything"
+        );
+    }
+
+    #[test]
+    fn peak_follows_the_crest_of_the_dynamic_response() {
+        // Static hump plus a first-mode response (3.39 Hz, 5 % of the static peak) under its
+        // envelope, with drift and noise; the true maximum of the total is found by a dense
+        // search of the noise-free, drift-free signal.
+        for (k, phase) in [0.0, 0.9, 2.1, 3.3, 4.4, 5.6].into_iter().enumerate() {
+            let h = Hump {
+                centre_s: 10.0 + 0.003 * k as f64,
+                dur_s: 2.5,
+                amp_ue: 100.0,
+            };
+            let total = |t: f64| {
+                h.at(t) * (1.0 + 0.05 * (2.0 * PI * 3.39 * (t - h.centre_s) + phase).cos())
+            };
+            let (mut t_max, mut m_max) = (0.0, f64::MIN);
+            for i in 0..400_000 {
+                let t = 8.0 + i as f64 * 1e-5;
+                if total(t) > m_max {
+                    (t_max, m_max) = (t, total(t));
+                }
+            }
+            let mut x = strain_signal(&[], 20.0, 0.1, 100 + k as u64);
+            for (i, v) in x.iter_mut().enumerate() {
+                *v += total(i as f64 * 0.01);
+            }
+            let (ev, _) = run(&DetectorConfig::default(), &x, 20);
+            assert_eq!(ev.len(), 1);
+            let dt = (t_s(ev[0].peak_time_ns) - t_max).abs();
+            assert!(dt < 0.01, "phase {phase}: peak off by {dt} s");
+            assert!(
+                (ev[0].peak_ue - m_max).abs() < 0.2,
+                "{} vs {m_max}",
+                ev[0].peak_ue
+            );
+        }
+    }
+
+    #[test]
+    fn refine_peak_on_an_exact_parabola_is_exact() {
+        let e: Vec<f64> = (0..21)
+            .map(|k| 10.0 - 0.1 * (k as f64 - 9.3).powi(2))
+            .collect();
+        let (k, v) = refine_peak(&e, 9, 0.05, 10).unwrap();
+        assert!((k - 9.3).abs() < 1e-9 && (v - 10.0).abs() < 1e-9);
+        assert_eq!(refine_peak(&e, 9, 0.0, 10), None);
+    }
+
+    #[test]
+    fn refine_peak_finds_an_asymmetric_kink() {
+        // Axle at midspan: gentle rise, steep fall, kink at 9.37 samples. A parabola through
+        // the same window puts its vertex more than a sample early; the tent finds the kink.
+        let e: Vec<f64> = (0..21)
+            .map(|k| {
+                let x = k as f64 - 9.37;
+                30.0 + if x < 0.0 { 0.01 * x } else { -0.15 * x }
+            })
+            .collect();
+        let (k, v) = refine_peak(&e, 9, 0.02, 10).unwrap();
+        assert!((k - 9.37).abs() < 0.02, "{k}");
+        assert!((v - 30.0).abs() < 1e-3, "{v}");
+        let p = fit_parabola(&e, 9, 30.0 - 0.6, 10).unwrap();
+        assert!((p.x - 9.37).abs() > 1.0, "{}", p.x);
+    }
+
+    #[test]
+    fn overlapping_vehicles_are_multiple_presence_but_axle_groups_are_not() {
+        let cfg = DetectorConfig::default();
+        // Two trucks 3.5 s apart, the bridge never unloads between them.
+        let two = [
+            Hump {
+                centre_s: 10.0,
+                dur_s: 4.0,
+                amp_ue: 80.0,
+            },
+            Hump {
+                centre_s: 13.5,
+                dur_s: 4.0,
+                amp_ue: 70.0,
+            },
+        ];
+        let (ev, _) = run(&cfg, &strain_signal(&two, 25.0, 0.2, 1), 10);
+        assert_eq!(ev.len(), 1);
+        assert!(
+            ev[0].flags.contains(&Flag::MultiplePresence),
+            "{:?}",
+            ev[0].flags
+        );
+        // A BD7 on a 10 m span at speed: one hump per axle group, 0.35 s apart, deep dips.
+        let bd7 = [
+            Hump {
+                centre_s: 10.0,
+                dur_s: 0.5,
+                amp_ue: 40.0,
+            },
+            Hump {
+                centre_s: 10.35,
+                dur_s: 0.5,
+                amp_ue: 90.0,
+            },
+            Hump {
+                centre_s: 10.8,
+                dur_s: 0.5,
+                amp_ue: 90.0,
+            },
+            Hump {
+                centre_s: 11.3,
+                dur_s: 0.5,
+                amp_ue: 90.0,
+            },
+        ];
+        let (ev, _) = run(&cfg, &strain_signal(&bd7, 25.0, 0.2, 2), 10);
+        assert_eq!(ev.len(), 1);
+        assert!(ev[0].flags.is_empty(), "{:?}", ev[0].flags);
+        // Two trucks far apart are two events, neither flagged.
+        let apart = [
+            Hump {
+                centre_s: 10.0,
+                dur_s: 2.0,
+                amp_ue: 80.0,
+            },
+            Hump {
+                centre_s: 16.0,
+                dur_s: 2.0,
+                amp_ue: 70.0,
+            },
+        ];
+        let (ev, _) = run(&cfg, &strain_signal(&apart, 25.0, 0.2, 3), 10);
+        assert_eq!(ev.len(), 2);
+        assert!(ev.iter().all(|e| e.flags.is_empty()));
+    }
+
+    #[test]
+    fn bad_samples_are_rejected_counted_and_flag_a_gap() {
+        let h = Hump {
+            centre_s: 5.0,
+            dur_s: 2.0,
+            amp_ue: 100.0,
+        };
+        let mut x = strain_signal(&[h], 10.0, 0.1, 4);
+        x[480] = f64::NAN;
+        x[481] = f64::INFINITY;
+        x[100] = f64::NEG_INFINITY;
+        let mut d = Detector::new(&DetectorConfig::default());
+        let mut events = Vec::new();
+        let mut rejected = Vec::new();
+        for b in batches_of(&x, 32) {
+            let (ev, rej) = d.push_batch(&b);
+            events.extend(ev);
+            rejected.extend(rej);
+        }
+        // Backwards and duplicated batches: rejected, no panic.
+        let back = SampleBatch {
+            t0_ns: T0,
+            period_ns: STRAIN_PERIOD_NS,
+            values: vec![1.0; 3],
+        };
+        let (ev, rej) = d.push_batch(&back);
+        assert!(ev.is_empty());
+        assert_eq!(rej.len(), 3);
+        assert!(matches!(
+            rej[0].1,
+            DetectError::NotIncreasing { t_ns: T0, .. }
+        ));
+        rejected.extend(rej);
+        let over = SampleBatch {
+            t0_ns: u64::MAX - 5,
+            period_ns: 10,
+            values: vec![0.0; 2],
+        };
+        let (_, rej) = d.push_batch(&over);
+        assert!(matches!(
+            rej[0].1,
+            DetectError::TimeOutOfRange { index: 1, .. }
+        ));
+        events.extend(d.finish());
+        assert_eq!(rejected.len(), 6);
+        assert_eq!(events.len(), 1);
+        assert_eq!(events[0].flags, vec![Flag::Gap]);
+        assert!((t_s(events[0].peak_time_ns) - 5.0).abs() < 0.01);
+    }
+
+    #[test]
+    fn saturation_and_truncation_are_flagged() {
+        let cfg = DetectorConfig {
+            saturation_limit_ue: 110.0,
+            ..Default::default()
+        };
+        // Stream ends at the top of the hump: truncated, and saturated.
+        let h = Hump {
+            centre_s: 5.0,
+            dur_s: 2.0,
+            amp_ue: 100.0,
+        };
+        let x = strain_signal(&[h], 5.0, 0.1, 5);
+        let (ev, _) = run(&cfg, &x, 25);
+        assert_eq!(ev.len(), 1);
+        assert_eq!(ev[0].flags, vec![Flag::Saturation, Flag::Truncated]);
+        // A step in the zero: force-closed at max duration, then the baseline follows.
+        let cfg = DetectorConfig {
+            max_event_duration_s: 5.0,
+            ..Default::default()
+        };
+        let x: Vec<f64> = (0..3000)
+            .map(|i| if i < 500 { 0.0 } else { 50.0 })
+            .collect();
+        let (ev, d) = run(&cfg, &x, 100);
+        assert_eq!(ev.len(), 1);
+        assert!(ev[0].flags.contains(&Flag::Truncated));
+        assert!((d.baseline_ue().unwrap() - 50.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn spikes_shorter_than_the_minimum_are_discarded() {
+        let mut x = vec![0.0; 1000];
+        x[500] = 80.0;
+        x[501] = 80.0;
+        let (ev, d) = run(&DetectorConfig::default(), &x, 100);
+        assert!(ev.is_empty());
+        assert_eq!(d.discarded_short(), 1);
+    }
+}
