@@ -22,6 +22,8 @@ pub mod detect;
 pub mod estimate;
 pub mod filter;
 pub mod pipeline;
+pub mod replay;
+pub mod sink;
 
 /// Conditions attached to an event (its `flags`, as snake_case strings).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]

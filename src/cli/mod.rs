@@ -8,7 +8,9 @@
 //! - 2: usage or configuration error (flags, scenario or config file): nothing was run.
 //! - 3: internal error (a bug: please report it).
 
+pub mod replay;
 pub mod simulate;
+pub mod validate_config;
 
 use clap::{Parser, Subcommand};
 
@@ -71,11 +73,17 @@ pub struct Cli {
 pub enum Command {
     /// Simulate vehicles crossing a bridge and write a sensor recording with ground truth.
     Simulate(simulate::Args),
+    /// Replay recordings through the agent: per-vehicle DAF table, JSON lines, results MCAP.
+    Replay(replay::Args),
+    /// Check an agent configuration file and list every error.
+    ValidateConfig(validate_config::Args),
 }
 
 /// Run the parsed command.
 pub fn dispatch(cli: Cli) -> Result<(), Failure> {
     match cli.command {
         Command::Simulate(a) => simulate::run(a),
+        Command::Replay(a) => replay::run(a),
+        Command::ValidateConfig(a) => validate_config::run(a),
     }
 }

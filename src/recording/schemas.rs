@@ -85,10 +85,10 @@ pub const EVENT: &str = r#"{
     "peak_time_ns": { "type": "integer", "minimum": 0 },
     "strain_peak_ue": { "type": "number" },
     "baseline_ue": { "type": "number" },
-    "accel_at_peak_mps2": { "type": "number" },
+    "accel_at_peak_mps2": { "type": ["number", "null"] },
     "total_moment_nm": { "type": "number" },
-    "dynamic_moment_nm": { "type": "number" },
-    "static_moment_nm": { "type": "number" },
+    "dynamic_moment_nm": { "type": ["number", "null"] },
+    "static_moment_nm": { "type": ["number", "null"] },
     "daf": { "type": ["number", "null"] },
     "daf_strain_only": { "type": ["number", "null"] },
     "fn_hz": { "type": "number" },
@@ -99,6 +99,26 @@ pub const EVENT: &str = r#"{
                "strain_peak_ue", "baseline_ue", "accel_at_peak_mps2", "total_moment_nm",
                "dynamic_moment_nm", "static_moment_nm", "daf", "daf_strain_only", "fn_hz",
                "estimator", "flags"]
+}"#;
+
+/// Schema name of [`ALERT`].
+pub const ALERT_NAME: &str = "daf.Alert";
+/// [`crate::signal::Alert`]: a DAF over threshold, or a fault.
+pub const ALERT: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "daf.Alert",
+  "description": "A vehicle's DAF over the alert threshold, or an input fault.",
+  "type": "object",
+  "properties": {
+    "bridge": { "type": "string" },
+    "time_ns": { "type": "integer", "minimum": 0 },
+    "kind": { "type": "string", "enum": ["daf_over_threshold", "fault"] },
+    "event_id": { "type": ["integer", "null"], "minimum": 0 },
+    "daf": { "type": ["number", "null"] },
+    "threshold_daf": { "type": ["number", "null"] },
+    "message": { "type": "string" }
+  },
+  "required": ["bridge", "time_ns", "kind", "event_id", "daf", "threshold_daf", "message"]
 }"#;
 
 #[cfg(test)]

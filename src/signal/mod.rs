@@ -231,12 +231,15 @@ pub struct Event {
     /// Baseline strain removed before the peak was read, µε.
     pub baseline_ue: f64,
     /// Midspan acceleration at the peak instant, m/s².
+    #[serde(deserialize_with = "null_as_nan")]
     pub accel_at_peak_mps2: f64,
     /// Eq. 8.6 total moment, N·m.
     pub total_moment_nm: f64,
     /// Dynamic moment from the estimator, N·m.
+    #[serde(deserialize_with = "null_as_nan")]
     pub dynamic_moment_nm: f64,
     /// `M_total − M_dyn`, N·m.
+    #[serde(deserialize_with = "null_as_nan")]
     pub static_moment_nm: f64,
     /// Eq. 8.7 DAF; `None` when it is not defined (flags say why).
     pub daf: Option<f64>,
@@ -248,6 +251,40 @@ pub struct Event {
     pub estimator: String,
     /// Conditions worth knowing (multiple presence, saturation, gap, envelope, ...).
     pub flags: Vec<String>,
+}
+
+/// Reads a number or `null` (written for an undefined value, e.g. no acceleration) as NaN.
+fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// What an alert is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AlertKind {
+    /// A vehicle's DAF exceeded the configured threshold.
+    DafOverThreshold,
+    /// Bad or missing input (damaged file, rejected samples, silent sensor, ...).
+    Fault,
+}
+
+/// An alert (`bridge/{id}/daf/alerts`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Alert {
+    /// Bridge identifier.
+    pub bridge: String,
+    /// When it happened (event peak, or the sample/record at fault), ns.
+    pub time_ns: u64,
+    /// What it is about.
+    pub kind: AlertKind,
+    /// The event it refers to.
+    pub event_id: Option<u64>,
+    /// The DAF that triggered it.
+    pub daf: Option<f64>,
+    /// The threshold in force.
+    pub threshold_daf: Option<f64>,
+    /// A sentence for an operator.
+    pub message: String,
 }
 
 /// Simulator ground truth for one vehicle (`sim/{id}/truth/crossings`).

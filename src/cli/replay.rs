@@ -1,0 +1,182 @@
+//! `daf replay FILE...`: recorded MCAP (or WAV directories) through the agent pipeline, with
+//! a per-vehicle table on the terminal (default), JSON lines, and/or a results MCAP.
+
+use super::Failure;
+use crate::agent::config::AgentConfig;
+use crate::agent::replay::{match_truth, replay, ReplayError, ReplayOutcome};
+use crate::agent::sink::{JsonlSink, McapSink, Sink, TableSink};
+use anyhow::Context;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Output format on stdout (or `--output`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// A readable table, one row per vehicle.
+    Table,
+    /// One JSON object per line (`"type": "event" | "alert"`).
+    Jsonl,
+}
+
+/// Arguments of `daf replay`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Recordings: MCAP files, or directories with strain.wav/accel.wav and sidecars; replayed
+    /// in the order given as one stream.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Agent configuration (TOML); defaults apply without it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: Format,
+    /// Write the table/JSON lines to this file instead of stdout.
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+    /// Also write events and alerts to a results MCAP.
+    #[arg(long)]
+    pub results: Option<PathBuf>,
+    /// No summary on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+    /// No truth column in the table (simulated recordings carry ground truth).
+    #[arg(long)]
+    pub no_truth: bool,
+}
+
+/// Load and check an agent configuration; every error is listed.
+pub fn load_config(path: Option<&Path>) -> Result<AgentConfig, Failure> {
+    let Some(p) = path else {
+        return Ok(AgentConfig::default());
+    };
+    let text = std::fs::read_to_string(p)
+        .with_context(|| format!("{}: cannot read", p.display()))
+        .map_err(Failure::config)?;
+    let cfg = AgentConfig::from_toml_str(&text)
+        .map_err(|e| Failure::config(anyhow::anyhow!("{}: {e}", p.display())))?;
+    if let Err(errs) = cfg.validate() {
+        let list: Vec<String> = errs.iter().map(|e| format!("  {e}")).collect();
+        return Err(Failure::config(anyhow::anyhow!(
+            "{}: {} error(s):\n{}",
+            p.display(),
+            errs.len(),
+            list.join("\n")
+        )));
+    }
+    Ok(cfg)
+}
+
+/// Run `daf replay`.
+pub fn run(args: Args) -> Result<(), Failure> {
+    let cfg = load_config(args.config.as_deref())?;
+    let out: Box<dyn Write> = match &args.output {
+        Some(p) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(p)
+                .with_context(|| format!("{}: cannot create", p.display()))
+                .map_err(Failure::config)?,
+        )),
+        None => Box::new(std::io::stdout().lock()),
+    };
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    match args.format {
+        Format::Table => sinks.push(Box::new(TableSink::new(out, !args.no_truth))),
+        Format::Jsonl => sinks.push(Box::new(JsonlSink::new(out))),
+    }
+    if let Some(p) = &args.results {
+        let bridge = crate::recording::RecordingReader::open(&args.files[0])
+            .ok()
+            .and_then(|r| r.bridge().cloned())
+            .map(|b| cfg.resolve_bridge(&b).unwrap_or(b))
+            .ok_or_else(|| {
+                Failure::input(anyhow::anyhow!(
+                    "{}: no bridge metadata to describe the results file",
+                    args.files[0].display()
+                ))
+            })?;
+        sinks.push(Box::new(
+            McapSink::create(p, &bridge)
+                .with_context(|| format!("{}: cannot create results file", p.display()))
+                .map_err(Failure::config)?,
+        ));
+    }
+    let res = replay(&args.files, cfg, &mut sinks);
+    let mut finish_err = None;
+    for s in sinks {
+        if let Err(e) = s.finish() {
+            finish_err.get_or_insert(e);
+        }
+    }
+    let outcome = match res {
+        Ok(o) => o,
+        Err(e @ (ReplayError::Config(_) | ReplayError::NoBridge { .. } | ReplayError::NoInput)) => {
+            return Err(Failure::config(e))
+        }
+        Err(e @ ReplayError::Sink(_)) => return Err(Failure::internal(e)),
+        Err(e) => return Err(Failure::input(e)),
+    };
+    if let Some(e) = finish_err {
+        return Err(Failure::input(anyhow::anyhow!("writing results: {e}")));
+    }
+    if !args.quiet {
+        eprint!("{}", summary(&outcome));
+    }
+    if outcome.faults.is_empty() {
+        Ok(())
+    } else {
+        Err(Failure::input(anyhow::anyhow!(
+            "{} input fault(s); every result before them was written:\n  {}",
+            outcome.faults.len(),
+            outcome.faults.join("\n  ")
+        )))
+    }
+}
+
+/// The closing summary: counts, and the comparison with the truth when there is one.
+pub fn summary(o: &ReplayOutcome) -> String {
+    let mut s = String::new();
+    let n = o.events.len();
+    let dafs: Vec<f64> = o.events.iter().filter_map(|e| e.daf).collect();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    s.push_str(&format!(
+        "\n{n} vehicle events, {} with a DAF (mean {:.4}), {} alerts",
+        dafs.len(),
+        mean(&dafs),
+        o.alerts
+    ));
+    if let Some(c) = &o.counters {
+        s.push_str(&format!(
+            "; {} strain and {} accel samples, {} rejected",
+            c.strain_samples_in,
+            c.accel_samples_in,
+            c.strain_rejected.total() + c.accel_rejected.total()
+        ));
+    }
+    s.push('\n');
+    if !o.truth.is_empty() {
+        let mut pairs = Vec::new();
+        for e in &o.events {
+            if let (Some(t), Some(d)) = (match_truth(&o.truth, e, 2_000_000_000), e.daf) {
+                pairs.push((
+                    d,
+                    t.daf,
+                    (e.static_moment_nm - t.static_moment_nm) / t.static_moment_nm,
+                ));
+            }
+        }
+        let est: Vec<f64> = pairs.iter().map(|p| p.0).collect();
+        let tru: Vec<f64> = pairs.iter().map(|p| p.1).collect();
+        let err: Vec<f64> = pairs.iter().map(|p| p.2.abs() * 100.0).collect();
+        let max_err = err.iter().cloned().fold(0.0, f64::max);
+        s.push_str(&format!(
+            "truth: {} vehicles in the recording, {} matched; mean DAF {:.4} (DLS) vs {:.4} (truth); static-moment error mean {:.2} %, max {:.2} %\n",
+            o.truth.len(),
+            pairs.len(),
+            mean(&est),
+            mean(&tru),
+            mean(&err),
+            max_err
+        ));
+    }
+    s
+}
