@@ -13,5 +13,7 @@ pub struct Args {
 
 /// Run `daf simulate`.
 pub fn run(_args: Args) -> Result<(), Failure> {
-    Err(Failure::internal(anyhow::anyhow!("simulate is not implemented yet")))
+    Err(Failure::internal(anyhow::anyhow!(
+        "simulate is not implemented yet"
+    )))
 }

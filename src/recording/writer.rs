@@ -164,6 +164,20 @@ impl RecordingWriter {
         rate_hz: f64,
         sensor: &str,
     ) -> Result<ChannelId, RecordingError> {
+        self.add_sample_channel_with_metadata(channel, bridge_id, rate_hz, sensor, &BTreeMap::new())
+    }
+
+    /// [`Self::add_sample_channel`] with further channel metadata (e.g. the simulator's
+    /// `clock_offset_ns` and sensor-model parameters). `extra` cannot replace the standard
+    /// keys (`unit`, `sensor`, `rate_hz`, `quantity`, `channel`): those win.
+    pub fn add_sample_channel_with_metadata(
+        &mut self,
+        channel: Channel,
+        bridge_id: &str,
+        rate_hz: f64,
+        sensor: &str,
+        extra: &BTreeMap<String, String>,
+    ) -> Result<ChannelId, RecordingError> {
         check_bridge_id(&self.path, bridge_id)?;
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
             return Err(RecordingError::InvalidArgument {
@@ -176,7 +190,7 @@ impl RecordingWriter {
             Channel::Strain => keys::strain(bridge_id),
             Channel::Accel => keys::accel(bridge_id),
         };
-        let mut metadata = BTreeMap::new();
+        let mut metadata = extra.clone();
         metadata.insert("unit".to_string(), unit(channel).to_string());
         metadata.insert("sensor".to_string(), sensor.to_string());
         metadata.insert("rate_hz".to_string(), format!("{rate_hz:?}"));
