@@ -11,9 +11,12 @@
 //! - [`recording`]: MCAP and WAV reading and writing, used by `simulate` and `replay` alike.
 //! - [`agent`]: the edge pipeline source → align → detect → estimate → sinks. Detector and
 //!   estimator are synchronous state machines; async lives only at the edges.
+//! - [`simulate`]: `daf simulate` — scenario file → MCAP recording with ground truth (sync,
+//!   over `vbi` and `recording`).
 //! - [`cli`]: one file per subcommand; only `main` turns results into exit codes.
 
 pub mod cli;
 pub mod recording;
 pub mod signal;
+pub mod simulate;
 pub mod vbi;

@@ -1,0 +1,771 @@
+//! The scenario file (TOML) and the command-line overrides, resolved into a [`Plan`]: every
+//! vehicle drawn, every speed, gap and approach fixed, every parameter checked. Nothing is
+//! written before a plan exists, so a bad scenario writes nothing.
+//!
+//! Every key is optional and documented in `docs/simulate.md`; the defaults are the named
+//! constants below. Validation reports *all* problems at once, each with its key (or WIM
+//! file and row).
+
+use super::sensors::{NoisePreset, SensorConfig, SensorSection};
+use super::SimulateError;
+use crate::signal::{BridgeInfo, DlsCoefficients};
+use crate::vbi::beam::{Beam, BeamSpec};
+use crate::vbi::fleet::{read_wim_csv, FleetGenerator};
+use crate::vbi::road::{RoadClass, RoadSpec};
+use crate::vbi::scenario::{item_seed, BridgeSection, VehicleSection, APPROACH_M};
+use crate::vbi::solver::DEFAULT_DT_S;
+use crate::vbi::vehicle::{Vehicle, VehicleClass, VehicleSpec};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Default quiet time between the last axle of one vehicle leaving and the next entering, s.
+pub const DEFAULT_GAP_S: f64 = 8.0;
+/// Default start of the recording: 2026-01-01T00:00:00Z, ns (fixed so output reproduces).
+pub const DEFAULT_START_TIME_NS: u64 = 1_767_225_600_000_000_000;
+/// Default strain sample rate, Hz (see `docs/simulate.md` for why).
+pub const DEFAULT_STRAIN_HZ: f64 = 100.0;
+/// Default acceleration sample rate, Hz.
+pub const DEFAULT_ACCEL_HZ: f64 = 200.0;
+/// Default duration of one sample batch, s.
+pub const DEFAULT_BATCH_S: f64 = 0.1;
+/// Default stock span when no bridge is given, m.
+pub const DEFAULT_STOCK_SPAN_M: f64 = 30.0;
+/// Thesis Section 5.2 vehicle counts at Roosboom, used as the `mixed` fleet proportions:
+/// SA5, SA6, BD7.
+pub const MIXED_COUNTS: [(VehicleClass, f64); 3] = [
+    (VehicleClass::Sa5, 21_913.0),
+    (VehicleClass::Sa6, 220_606.0),
+    (VehicleClass::Bd7, 319_076.0),
+];
+/// Shortest approach, m: a vehicle starts in static equilibrium at least this far before
+/// the bridge (when the gap before it is shorter than its approach, the approach shrinks to
+/// the distance it covers in the gap, down to this).
+pub const MIN_APPROACH_M: f64 = 0.5;
+/// Salt of the fleet random stream (vehicles, speeds).
+const FLEET_SALT: u64 = 0xF1EE_7000_0000_0001;
+/// Salt of the gap random stream.
+const GAP_SALT: u64 = 0x6A90_0000_0000_0002;
+/// Salt of the sensor random stream.
+pub(crate) const SENSOR_SALT: u64 = 0x5E45_0000_0000_0003;
+
+/// A scenario file. Every key is optional.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Base seed of every random stream (roads, fleet, gaps, sensors). Default 0.
+    pub seed: Option<u64>,
+    /// Number of vehicles. Default 1; with a WIM file, the number of rows.
+    pub vehicles: Option<usize>,
+    /// Fixed speed of every vehicle, km/h. Required with `[vehicle]`; with `[fleet]` it
+    /// replaces the Table 5.1 speed distribution (or the WIM speeds).
+    pub speed_kmh: Option<f64>,
+    /// Quiet time between the last axle of a vehicle leaving and the next entering, s.
+    pub gap_s: Option<f64>,
+    /// Random extra gap, uniform in [0, gap_jitter_s), s. Default 0.
+    pub gap_jitter_s: Option<f64>,
+    /// Road approach before the bridge, m (Section 2.4.2: 100 m).
+    pub approach_m: Option<f64>,
+    /// Time of the first sample, ns since the Unix epoch. Default 2026-01-01T00:00:00Z.
+    pub start_time_ns: Option<u64>,
+    /// Road profile (`kind = "smooth"` or `kind = "iso8608"`, `class = "A"`...). Default
+    /// ISO 8608 class A; a fresh profile per vehicle.
+    pub road: Option<RoadSpec>,
+    /// The bridge (stock span or custom). Default the 30 m stock bridge.
+    pub bridge: Option<BridgeSection>,
+    /// Named bridges that `--bridge NAME` can pick.
+    #[serde(default)]
+    pub bridges: BTreeMap<String, BridgeSection>,
+    /// One vehicle preset with overrides, for every crossing (exclusive with `[fleet]`).
+    pub vehicle: Option<VehicleSection>,
+    /// A fleet drawn from the thesis statistics or read from a WIM file.
+    pub fleet: Option<FleetSection>,
+    /// Sensor models.
+    #[serde(default)]
+    pub sensors: SensorSection,
+    /// Sample rates and batching.
+    #[serde(default)]
+    pub rates: RatesSection,
+}
+
+/// `[fleet]`: where the vehicles come from.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FleetSection {
+    /// `bd7`, `sa6`, `sa5` or `mixed` (the three in the Roosboom proportions). Exclusive
+    /// with `wim`.
+    pub class: Option<String>,
+    /// A WIM CSV file (format in `docs/simulate.md`), relative to the scenario file.
+    pub wim: Option<PathBuf>,
+    /// Draw suspension and tyre stiffnesses within Table 5.9 (default true).
+    pub vary_mechanics: Option<bool>,
+    /// Vehicles lighter than this are drawn again, kg (default 25 000 for BD7, none else).
+    pub exclude_below_kg: Option<f64>,
+    /// Correlation of a vehicle's axle loads (default 0.8).
+    pub load_correlation: Option<f64>,
+}
+
+/// `[rates]`: sample rates and batch length.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RatesSection {
+    /// Strain sample rate, Hz (default 100). 1e9/rate must be a whole number of ns.
+    pub strain_hz: Option<f64>,
+    /// Acceleration sample rate, Hz (default 200).
+    pub accel_hz: Option<f64>,
+    /// Duration of one sample batch, s (default 0.1): a whole number of samples of each.
+    pub batch_s: Option<f64>,
+}
+
+/// What the command line says, applied over the file (each `Some` wins).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// `--bridge 30` (stock span) or `--bridge NAME`.
+    pub bridge: Option<String>,
+    /// `--vehicle PRESET`: replaces `[fleet]`.
+    pub vehicle: Option<String>,
+    /// `--fleet bd7|sa6|sa5|mixed|WIM.csv`: replaces `[vehicle]`.
+    pub fleet: Option<String>,
+    /// `--vehicles N`.
+    pub vehicles: Option<usize>,
+    /// `--speed-kmh X`.
+    pub speed_kmh: Option<f64>,
+    /// `--road A..H|smooth`.
+    pub road: Option<String>,
+    /// `--seed S`.
+    pub seed: Option<u64>,
+    /// `--noise none|mems|piezo`: replaces `[sensors]` by the preset.
+    pub noise: Option<String>,
+}
+
+/// One vehicle of the plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedVehicle {
+    /// Class name for the truth record.
+    pub class: String,
+    /// The vehicle.
+    pub spec: VehicleSpec,
+    /// Speed, m/s.
+    pub speed_mps: f64,
+    /// Approach actually used (≤ `approach_m`, shortened when the gap before is shorter), m.
+    pub approach_m: f64,
+    /// Quiet time after its last axle leaves, s.
+    pub gap_after_s: f64,
+    /// Road seed (`item_seed(seed, k)`).
+    pub road_seed: u64,
+}
+
+/// Sample rates, in exact integers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rates {
+    /// Strain sample rate, Hz.
+    pub strain_hz: f64,
+    /// Acceleration sample rate, Hz.
+    pub accel_hz: f64,
+    /// Strain period, ns.
+    pub strain_period_ns: u64,
+    /// Acceleration period, ns.
+    pub accel_period_ns: u64,
+    /// Samples per strain batch.
+    pub strain_batch: usize,
+    /// Samples per acceleration batch.
+    pub accel_batch: usize,
+    /// Solver steps per strain sample.
+    pub strain_every: u64,
+    /// Solver steps per acceleration sample.
+    pub accel_every: u64,
+    /// Solver step numerator: a step is `step_num_ns / step_den` ns.
+    pub step_num_ns: u64,
+    /// Solver step denominator.
+    pub step_den: u64,
+}
+
+impl Rates {
+    /// Solver time step, s.
+    pub fn dt_s(&self) -> f64 {
+        self.step_num_ns as f64 / self.step_den as f64 * 1e-9
+    }
+    /// Time of solver step `g` after the start, ns (floor; exact at sensor samples).
+    pub fn step_ns(&self, g: u64) -> u64 {
+        (g as u128 * self.step_num_ns as u128 / self.step_den as u128) as u64
+    }
+}
+
+/// The solver step for two sensor periods: the largest step ≤ [`DEFAULT_DT_S`] that divides
+/// both periods exactly, as `(numerator_ns, denominator)`; e.g. 10 ms and 5 ms give 5 ms/3.
+pub fn solver_step(strain_period_ns: u64, accel_period_ns: u64) -> (u64, u64) {
+    let g = gcd(strain_period_ns, accel_period_ns);
+    let max_ns = (DEFAULT_DT_S * 1e9).round() as u64;
+    (g, g.div_ceil(max_ns).max(1))
+}
+
+fn gcd(a: u64, b: u64) -> u64 {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
+}
+
+/// A scenario resolved and checked: what [`super::run`] simulates.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// Bridge metadata for the recording.
+    pub bridge: BridgeInfo,
+    /// Beam model.
+    pub beam: BeamSpec,
+    /// Road of every vehicle (each with its own seed).
+    pub road: RoadSpec,
+    /// The vehicles in order.
+    pub vehicles: Vec<PlannedVehicle>,
+    /// Rates and solver step.
+    pub rates: Rates,
+    /// Sensor models.
+    pub sensors: SensorConfig,
+    /// Base seed.
+    pub seed: u64,
+    /// Time of the first sample, ns.
+    pub start_time_ns: u64,
+}
+
+/// Collects problems, each `key: why`; `.1` holds files that could not be read.
+#[derive(Default)]
+struct Problems(Vec<String>, Vec<String>);
+
+impl Problems {
+    fn add(&mut self, key: &str, why: impl std::fmt::Display) {
+        self.0.push(format!("{key}: {why}"));
+    }
+}
+
+impl Scenario {
+    /// Parse a scenario file; unknown keys and bad values are errors naming the key and line.
+    pub fn from_file(path: &Path) -> Result<Scenario, SimulateError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SimulateError::Io {
+            path: path.to_path_buf(),
+            action: "read the scenario",
+            source: e,
+        })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Parse scenario text; `path` names it in errors.
+    pub fn from_toml(text: &str, path: &Path) -> Result<Scenario, SimulateError> {
+        toml::from_str(text).map_err(|e| SimulateError::Scenario {
+            path: path.to_path_buf(),
+            why: e.to_string().trim_end().to_string(),
+        })
+    }
+
+    /// Apply the command-line overrides. `base_dir` is where relative paths in the file are
+    /// resolved (the scenario's directory); override paths are relative to the working
+    /// directory.
+    pub fn resolve(
+        mut self,
+        ov: &Overrides,
+        base_dir: Option<&Path>,
+    ) -> Result<Plan, SimulateError> {
+        let mut p = Problems::default();
+        if let Some(s) = ov.seed {
+            self.seed = Some(s);
+        }
+        if let Some(n) = ov.vehicles {
+            self.vehicles = Some(n);
+        }
+        if let Some(v) = ov.speed_kmh {
+            self.speed_kmh = Some(v);
+        }
+        if let Some(r) = &ov.road {
+            if r.eq_ignore_ascii_case("smooth") {
+                self.road = Some(RoadSpec::Smooth);
+            } else if let Some(c) = RoadClass::parse(r) {
+                self.road = Some(RoadSpec::iso(c));
+            } else {
+                p.add("--road", format!("`{r}` is not A..H or smooth"));
+            }
+        }
+        if let Some(n) = &ov.noise {
+            match NoisePreset::parse(n) {
+                Some(preset) => self.sensors = SensorSection::preset(preset),
+                None => p.add("--noise", format!("`{n}` is not none, mems or piezo")),
+            }
+        }
+        let mut wim_from_cli = false;
+        if let Some(v) = &ov.vehicle {
+            match VehicleClass::parse(v) {
+                Some(c) => {
+                    self.vehicle = Some(VehicleSection::preset(c));
+                    self.fleet = None;
+                }
+                None => p.add(
+                    "--vehicle",
+                    format!(
+                        "unknown preset `{v}` (moving-force, sprung-mass, quarter-car, \
+                         two-axle, sa5, sa6, bd7)"
+                    ),
+                ),
+            }
+        }
+        if let Some(f) = &ov.fleet {
+            self.vehicle = None;
+            let lower = f.to_ascii_lowercase();
+            let fleet = self.fleet.get_or_insert_with(FleetSection::default);
+            if ["bd7", "sa6", "sa5", "mixed"].contains(&lower.as_str()) {
+                fleet.class = Some(lower);
+                fleet.wim = None;
+            } else if lower.ends_with(".csv") || Path::new(f).exists() {
+                fleet.class = None;
+                fleet.wim = Some(PathBuf::from(f));
+                wim_from_cli = true;
+            } else {
+                p.add(
+                    "--fleet",
+                    format!("unknown class `{f}` (bd7, sa6, sa5, mixed, or a WIM .csv file)"),
+                );
+            }
+        }
+        let bridge_section = match &ov.bridge {
+            Some(b) => match b.trim().parse::<f64>() {
+                Ok(span) => Some(BridgeSection::stock(span)),
+                Err(_) => match self.bridges.get(b) {
+                    Some(s) => Some(named(s.clone(), b)),
+                    None => match find_bridge_file(b, base_dir) {
+                        Ok(s) => Some(named(s, b)),
+                        Err(why) => {
+                            p.add("--bridge", why);
+                            None
+                        }
+                    },
+                },
+            },
+            None => Some(
+                self.bridge
+                    .clone()
+                    .unwrap_or_else(|| BridgeSection::stock(DEFAULT_STOCK_SPAN_M)),
+            ),
+        };
+
+        // Bridge.
+        let mut bridge = None;
+        if let Some(section) = bridge_section {
+            match section.resolve() {
+                Ok(model) => match Beam::new(&model.spec) {
+                    Ok(beam) => {
+                        let fn_hz = beam.frequencies_hz().first().copied().unwrap_or(f64::NAN);
+                        let info = BridgeInfo {
+                            id: model.id.clone(),
+                            span_m: model.spec.length_m,
+                            ei_nm2: model.spec.ei_nm2,
+                            mass_per_m_kg: model.spec.mass_per_m_kg,
+                            fn_hz,
+                            damping_ratio: model.spec.damping_ratio,
+                            gauge_c_m: model.gauge_c_m,
+                            dls: Some(DlsCoefficients::EQ_8_4),
+                        };
+                        if !valid_id(&info.id) {
+                            p.add(
+                                "bridge.id",
+                                format!(
+                                    "`{}` must be non-empty letters, digits, `-`, `_` or `.`",
+                                    info.id
+                                ),
+                            );
+                        }
+                        bridge = Some((info, model.spec));
+                    }
+                    Err(e) => p.add("bridge", e),
+                },
+                Err(e) => p.0.push(e.to_string()),
+            }
+        }
+
+        // Scalars.
+        let seed = self.seed.unwrap_or(0);
+        let speed_kmh = self.speed_kmh;
+        if let Some(v) = speed_kmh {
+            if !(v.is_finite() && v > 0.0 && v < 250.0) {
+                p.add("speed_kmh", format!("must be in (0, 250) km/h, got {v}"));
+            }
+        }
+        let gap_s = self.gap_s.unwrap_or(DEFAULT_GAP_S);
+        if !(gap_s.is_finite() && (0.0..=86_400.0).contains(&gap_s)) {
+            p.add("gap_s", format!("must be in [0, 86400] s, got {gap_s}"));
+        }
+        let jitter = self.gap_jitter_s.unwrap_or(0.0);
+        if !(jitter.is_finite() && (0.0..=86_400.0).contains(&jitter)) {
+            p.add(
+                "gap_jitter_s",
+                format!("must be in [0, 86400] s, got {jitter}"),
+            );
+        }
+        let approach_m = self.approach_m.unwrap_or(APPROACH_M);
+        if !(approach_m.is_finite() && (MIN_APPROACH_M..=10_000.0).contains(&approach_m)) {
+            p.add(
+                "approach_m",
+                format!("must be in [{MIN_APPROACH_M}, 10000] m, got {approach_m}"),
+            );
+        }
+        let start_time_ns = self.start_time_ns.unwrap_or(DEFAULT_START_TIME_NS);
+        let road = self.road.clone().unwrap_or(RoadSpec::iso(RoadClass::A));
+        if let Err(e) = crate::vbi::road::RoadProfile::generate(&road, -10.0, 10.0, 0) {
+            p.0.push(e.to_string());
+        }
+
+        // Rates.
+        let rates = resolve_rates(&self.rates, &mut p);
+
+        // Sensors.
+        let sensors = self.sensors.resolve(&mut |k, w| p.add(k, w));
+        if let Some(s) = &sensors {
+            let offset = s.accel_clock_offset_ns;
+            if offset < 0 && offset.unsigned_abs() > start_time_ns {
+                p.add(
+                    "sensors.accel_clock_offset_ns",
+                    format!("{offset} ns would put accel samples before 1970 (start_time_ns {start_time_ns})"),
+                );
+            }
+        }
+
+        // Vehicles.
+        let mut draws: Vec<(String, VehicleSpec, f64)> = Vec::new();
+        let mut fleet_rng = ChaCha8Rng::seed_from_u64(item_seed(seed ^ FLEET_SALT, 0));
+        match (&self.vehicle, &self.fleet) {
+            (Some(_), Some(_)) => p.add(
+                "vehicle",
+                "give either [vehicle] or [fleet], not both".to_string(),
+            ),
+            (Some(v), None) => {
+                let n = self.vehicles.unwrap_or(1);
+                match v.resolve() {
+                    Ok(spec) => {
+                        if let Err(e) = Vehicle::new(&spec) {
+                            p.0.push(e.to_string());
+                        }
+                        match speed_kmh {
+                            Some(s) => {
+                                draws = (0..n)
+                                    .map(|_| (spec.class.name().to_string(), spec.clone(), s))
+                                    .collect()
+                            }
+                            None => p.add(
+                                "speed_kmh",
+                                "needed with [vehicle] (a fleet draws its speeds)".to_string(),
+                            ),
+                        }
+                    }
+                    Err(e) => p.0.push(e.to_string()),
+                }
+            }
+            (None, fleet) => {
+                let fleet = fleet.clone().unwrap_or(FleetSection {
+                    class: Some("bd7".into()),
+                    ..FleetSection::default()
+                });
+                draws = draw_fleet(
+                    &fleet,
+                    self.vehicles,
+                    speed_kmh,
+                    if wim_from_cli { None } else { base_dir },
+                    &mut fleet_rng,
+                    &mut p,
+                );
+            }
+        }
+        if draws.is_empty() && p.0.is_empty() && p.1.is_empty() {
+            p.add("vehicles", "must be at least 1".to_string());
+        }
+
+        if !p.0.is_empty() {
+            return Err(SimulateError::Invalid(p.0));
+        }
+        if !p.1.is_empty() {
+            return Err(SimulateError::Unreadable(p.1));
+        }
+        let (bridge, beam) = bridge.expect("no problems, so the bridge resolved");
+        let rates = rates.expect("no problems, so the rates resolved");
+        let sensors = sensors.expect("no problems, so the sensors resolved");
+
+        // Gaps and approaches: vehicle k+1 starts where crossing k's tail ends.
+        let mut gap_rng = ChaCha8Rng::seed_from_u64(item_seed(seed ^ GAP_SALT, 0));
+        let n = draws.len();
+        let mut gaps: Vec<f64> = (0..n)
+            .map(|_| {
+                let extra = if jitter > 0.0 {
+                    gap_rng.random::<f64>() * jitter
+                } else {
+                    0.0
+                };
+                gap_s + extra
+            })
+            .collect();
+        // The last vehicle's free vibration is kept for the gap too.
+        if let Some(last) = gaps.last_mut() {
+            *last = last.max(DEFAULT_BATCH_S);
+        }
+        let vehicles = draws
+            .into_iter()
+            .enumerate()
+            .map(|(k, (class, spec, kmh))| {
+                let speed_mps = kmh / 3.6;
+                let gap_before = if k == 0 { f64::INFINITY } else { gaps[k - 1] };
+                PlannedVehicle {
+                    class,
+                    spec,
+                    speed_mps,
+                    approach_m: approach_m.min(gap_before * speed_mps).max(MIN_APPROACH_M),
+                    gap_after_s: gaps[k],
+                    road_seed: item_seed(seed, k as u64),
+                }
+            })
+            .collect();
+        Ok(Plan {
+            bridge,
+            beam,
+            road,
+            vehicles,
+            rates,
+            sensors,
+            seed,
+            start_time_ns,
+        })
+    }
+}
+
+fn named(mut s: BridgeSection, name: &str) -> BridgeSection {
+    if s.id.is_none() {
+        s.id = Some(name.to_string());
+    }
+    s
+}
+
+fn valid_id(id: &str) -> bool {
+    !id.is_empty()
+        && id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+}
+
+/// `config/bridges/NAME.toml` relative to the working directory, or `../bridges/NAME.toml`
+/// relative to the scenario file's directory.
+fn find_bridge_file(name: &str, base_dir: Option<&Path>) -> Result<BridgeSection, String> {
+    if !valid_id(name) {
+        return Err(format!(
+            "`{name}` is neither a stock span in metres nor a bridge name"
+        ));
+    }
+    let mut candidates = vec![Path::new("config/bridges").join(format!("{name}.toml"))];
+    if let Some(b) = base_dir {
+        candidates.push(b.join("../bridges").join(format!("{name}.toml")));
+    }
+    for c in &candidates {
+        if let Ok(text) = std::fs::read_to_string(c) {
+            return toml::from_str::<BridgeSection>(&text)
+                .map_err(|e| format!("{}: {}", c.display(), e.to_string().trim_end()));
+        }
+    }
+    Err(format!(
+        "no bridge `{name}`: not a stock span, not in the scenario's [bridges], and none of {} exists",
+        candidates
+            .iter()
+            .map(|c| c.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    ))
+}
+
+fn resolve_rates(r: &RatesSection, p: &mut Problems) -> Option<Rates> {
+    let period = |key: &str, hz: f64, p: &mut Problems| -> Option<u64> {
+        if !(hz.is_finite() && hz > 0.0 && hz <= 100_000.0) {
+            p.add(key, format!("must be in (0, 100000] Hz, got {hz}"));
+            return None;
+        }
+        let ns = 1e9 / hz;
+        if (ns - ns.round()).abs() > 1e-6 * ns {
+            p.add(
+                key,
+                format!("1e9/{hz} = {ns} ns is not a whole number of nanoseconds"),
+            );
+            return None;
+        }
+        Some(ns.round() as u64)
+    };
+    let strain_hz = r.strain_hz.unwrap_or(DEFAULT_STRAIN_HZ);
+    let accel_hz = r.accel_hz.unwrap_or(DEFAULT_ACCEL_HZ);
+    let ps = period("rates.strain_hz", strain_hz, p);
+    let pa = period("rates.accel_hz", accel_hz, p);
+    let batch_s = r.batch_s.unwrap_or(DEFAULT_BATCH_S);
+    if !(batch_s.is_finite() && batch_s > 0.0 && batch_s <= 60.0) {
+        p.add(
+            "rates.batch_s",
+            format!("must be in (0, 60] s, got {batch_s}"),
+        );
+        return None;
+    }
+    let (ps, pa) = (ps?, pa?);
+    let per_batch = |key: &str, period_ns: u64, p: &mut Problems| -> Option<usize> {
+        let n = batch_s * 1e9 / period_ns as f64;
+        if n < 0.5 || (n - n.round()).abs() > 1e-6 {
+            p.add(
+                "rates.batch_s",
+                format!("{batch_s} s is not a whole number (≥ 1) of {key} samples"),
+            );
+            return None;
+        }
+        Some(n.round() as usize)
+    };
+    let sb = per_batch("strain", ps, p);
+    let ab = per_batch("accel", pa, p);
+    let (num, den) = solver_step(ps, pa);
+    Some(Rates {
+        strain_hz,
+        accel_hz,
+        strain_period_ns: ps,
+        accel_period_ns: pa,
+        strain_batch: sb?,
+        accel_batch: ab?,
+        strain_every: ps / num * den,
+        accel_every: pa / num * den,
+        step_num_ns: num,
+        step_den: den,
+    })
+}
+
+fn draw_fleet(
+    fleet: &FleetSection,
+    vehicles: Option<usize>,
+    speed_kmh: Option<f64>,
+    base_dir: Option<&Path>,
+    rng: &mut ChaCha8Rng,
+    p: &mut Problems,
+) -> Vec<(String, VehicleSpec, f64)> {
+    if let Some(rho) = fleet.load_correlation {
+        if !(rho.is_finite() && (0.0..1.0).contains(&rho)) {
+            p.add(
+                "fleet.load_correlation",
+                format!("must be in [0, 1), got {rho}"),
+            );
+        }
+    }
+    if let Some(m) = fleet.exclude_below_kg {
+        if !(m.is_finite() && m >= 0.0) {
+            p.add("fleet.exclude_below_kg", format!("must be >= 0, got {m}"));
+        }
+    }
+    match (&fleet.class, &fleet.wim) {
+        (Some(_), Some(_)) => {
+            p.add("fleet", "give either class or wim, not both");
+            vec![]
+        }
+        (None, None) => {
+            p.add(
+                "fleet",
+                "give class (bd7, sa6, sa5, mixed) or wim (a CSV file)",
+            );
+            vec![]
+        }
+        (None, Some(wim)) => {
+            let path = match base_dir {
+                Some(b) if wim.is_relative() => b.join(wim),
+                _ => wim.clone(),
+            };
+            let rows = match read_wim_csv(&path) {
+                Ok(r) => r,
+                Err(e @ crate::vbi::fleet::WimError::Io { .. }) => {
+                    p.1.push(format!("fleet.wim: {e}"));
+                    return vec![];
+                }
+                Err(e) => {
+                    p.0.push(format!("fleet.wim: {e}"));
+                    return vec![];
+                }
+            };
+            let n = vehicles.unwrap_or(rows.len());
+            if n > rows.len() {
+                p.add(
+                    "vehicles",
+                    format!(
+                        "{n} vehicles asked for, but {} has only {} rows",
+                        path.display(),
+                        rows.len()
+                    ),
+                );
+                return vec![];
+            }
+            rows.into_iter()
+                .take(n)
+                .map(|r| {
+                    (
+                        r.spec.class.name().to_string(),
+                        r.spec,
+                        speed_kmh.unwrap_or(r.speed_kmh),
+                    )
+                })
+                .collect()
+        }
+        (Some(class), None) => {
+            let classes: Vec<(VehicleClass, f64)> = match class.to_ascii_lowercase().as_str() {
+                "mixed" => MIXED_COUNTS.to_vec(),
+                c => match VehicleClass::parse(c) {
+                    Some(vc @ (VehicleClass::Bd7 | VehicleClass::Sa6 | VehicleClass::Sa5)) => {
+                        vec![(vc, 1.0)]
+                    }
+                    _ => {
+                        p.add(
+                            "fleet.class",
+                            format!("unknown class `{class}` (bd7, sa6, sa5, mixed)"),
+                        );
+                        return vec![];
+                    }
+                },
+            };
+            let mut gens = Vec::new();
+            for (c, w) in &classes {
+                let mut g = match FleetGenerator::new(*c) {
+                    Ok(g) => g,
+                    Err(e) => {
+                        p.0.push(e.to_string());
+                        return vec![];
+                    }
+                };
+                if let Some(rho) = fleet.load_correlation {
+                    g.load_correlation = rho;
+                }
+                if let Some(m) = fleet.exclude_below_kg {
+                    g.exclude_below_kg = Some(m);
+                }
+                if let Some(v) = fleet.vary_mechanics {
+                    g.vary_mechanics = v;
+                }
+                g.fixed_speed_kmh = speed_kmh;
+                gens.push((g, *w));
+            }
+            let total: f64 = gens.iter().map(|(_, w)| w).sum();
+            let n = vehicles.unwrap_or(1);
+            let mut out = Vec::with_capacity(n);
+            for k in 0..n {
+                let g = if gens.len() == 1 {
+                    &gens[0].0
+                } else {
+                    let mut u = rng.random::<f64>() * total;
+                    let mut pick = &gens[gens.len() - 1].0;
+                    for (g, w) in &gens {
+                        if u < *w {
+                            pick = g;
+                            break;
+                        }
+                        u -= w;
+                    }
+                    pick
+                };
+                let v = g.draw(rng);
+                if let Err(e) = Vehicle::new(&v.spec) {
+                    p.add(&format!("fleet vehicle {k}"), e);
+                }
+                out.push((v.spec.class.name().to_string(), v.spec, v.speed_kmh));
+            }
+            out
+        }
+    }
+}
