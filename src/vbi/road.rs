@@ -73,7 +73,7 @@ impl RoadClass {
 
 /// What road to lay.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum RoadSpec {
     /// Perfectly smooth.
     Smooth,
