@@ -30,6 +30,11 @@ fn fryba_midspan(l: f64, ei: f64, mu: f64, rayleigh: (f64, f64), p_n: f64, c: f6
         let jf = j as f64;
         let om = (jf * PI / l).powi(2) * (ei / mu).sqrt();
         let z = rayleigh.0 / (2.0 * om) + rayleigh.1 * om / 2.0;
+        if z >= 0.9 {
+            // Rayleigh damping grows with ω: the series stops at the first heavily damped
+            // mode (j = 13 here: ζ_j ≈ 0.006·j²), whose static share 1/j⁴ is 3.5e-5.
+            break;
+        }
         let od = om * (1.0 - z * z).sqrt();
         let f0 = -2.0 * p_n / (mu * l);
         let big = jf * PI * c / l;
@@ -82,8 +87,13 @@ fn moving_force_matches_closed_form_series() {
             let mut worst = 0.0f64;
             for (i, w) in res.deflection_m.iter().enumerate() {
                 let exact = fryba_midspan(l, ei, mu, beam.rayleigh, p, c, res.t(i));
+                assert!(exact.is_finite() && w.is_finite(), "non-finite at step {i}");
                 worst = worst.max((w - exact).abs());
             }
+            eprintln!(
+                "moving force: zeta {zeta}, alpha {alpha}: max deviation {:.4} % of peak",
+                worst / peak * 100.0
+            );
             assert!(
                 worst <= 0.005 * peak,
                 "zeta {zeta}, alpha {alpha}: max deviation {worst:e} m vs peak {peak:e} m"
@@ -91,6 +101,7 @@ fn moving_force_matches_closed_form_series() {
             if zeta == 0.0 && alpha == 0.62 {
                 let stat = p * l.powi(3) / (48.0 * ei);
                 let daf = peak / stat;
+                eprintln!("moving force: undamped alpha 0.62 peak deflection / static = {daf:.3}");
                 assert!(
                     (daf - 1.73).abs() < 0.03,
                     "peak deflection DAF {daf} (Frýba: ≈1.73)"
