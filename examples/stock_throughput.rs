@@ -10,7 +10,10 @@ use daf::vbi::vehicle::VehicleClass;
 use rand::SeedableRng;
 
 fn main() {
-    let per_bridge: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(40);
+    let per_bridge: usize = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(40);
     let fleet = FleetGenerator::new(VehicleClass::Bd7).expect("fleet");
     let n = per_bridge * STOCK.len();
     let t = std::time::Instant::now();

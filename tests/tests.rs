@@ -1,3 +1,4 @@
 //! Integration tests: one binary, a module per purpose.
 
+mod agent_accuracy;
 mod vbi_verification;

@@ -57,10 +57,12 @@ pub const DEFAULT_HYSTERESIS: f64 = 0.5;
 pub const DEFAULT_HOLD_S: f64 = 0.5;
 /// Default time constant of the baseline tracker, s.
 pub const DEFAULT_BASELINE_TIME_CONSTANT_S: f64 = 30.0;
-/// Default pre-trigger window, s.
-pub const DEFAULT_PRE_TRIGGER_S: f64 = 1.0;
+/// Default pre-trigger window, s: long enough that a slow truck's gradual rise and a clean
+/// baseline window before it both fit (a BD7 at 21 km/h on 40 m rises for 3.6 s before
+/// a 10 µε trigger).
+pub const DEFAULT_PRE_TRIGGER_S: f64 = 6.0;
 /// Default post-trigger window, s.
-pub const DEFAULT_POST_TRIGGER_S: f64 = 1.0;
+pub const DEFAULT_POST_TRIGGER_S: f64 = 2.0;
 /// Default minimum time above threshold for an event, s.
 pub const DEFAULT_MIN_EVENT_DURATION_S: f64 = 0.1;
 /// Default maximum event duration before it is force-closed, s.

@@ -361,7 +361,7 @@ impl Detector {
         if done {
             return self.close(false);
         }
-        if t_ns - open.pts[0].t > self.max_ns {
+        if t_ns - open.trigger_ns > self.max_ns {
             let ev = self.close(true);
             // Re-seed: whatever level the strain stepped to is the new zero.
             self.baseline = Some(value);
@@ -405,6 +405,9 @@ impl Detector {
             self.cycle_ns,
             truncated,
         );
+        // The buffered samples belong to the event just closed: the next event's pre-trigger
+        // window starts after it, so it never holds the previous vehicle.
+        self.ring.clear();
         // Re-seed the tracker with the level after the event (it was frozen during it).
         if !truncated {
             if let Some(e) = &ev {
@@ -413,6 +416,60 @@ impl Detector {
         }
         ev
     }
+}
+
+/// Smallest peak-fit window, as a fraction of the peak (noise-free data).
+const MIN_PEAK_FIT_FRACTION: f64 = 0.001;
+
+/// White-noise σ of a signal from its first differences (median absolute deviation, so
+/// slow drift and low-frequency vibration barely count); 0 with fewer than 8 samples.
+fn noise_sigma(y: &[f64]) -> f64 {
+    if y.len() < 8 {
+        return 0.0;
+    }
+    let mut d: Vec<f64> = y.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+    let mid = d.len() / 2;
+    d.select_nth_unstable_by(mid, f64::total_cmp);
+    d[mid] * 1.4826 / std::f64::consts::SQRT_2
+}
+
+/// Fraction of the trigger threshold below which the smoothed excess counts as "no load".
+const QUIET_FRACTION: f64 = 0.05;
+
+/// Times of the load's onset before the trigger and of its end, from the excess over the
+/// trigger-time baseline smoothed over one vibration cycle (0.25 s without fn).
+fn load_extent(
+    samples: &[f64],
+    (t0, period): (u64, u64),
+    open: &Open,
+    cfg: &DetectorConfig,
+    cycle_ns: Option<u64>,
+) -> (u64, u64) {
+    let n = samples.len();
+    if n == 0 || period == 0 {
+        return (open.trigger_ns, t0);
+    }
+    let w = ((cycle_ns.unwrap_or(250_000_000) / period) as usize).max(1);
+    let mut prefix = vec![0.0; n + 1];
+    for (i, v) in samples.iter().enumerate() {
+        prefix[i + 1] = prefix[i] + (v - open.b);
+    }
+    let smooth = |k: usize| {
+        let lo = k.saturating_sub(w / 2);
+        let hi = (k + w / 2 + 1).min(n);
+        (prefix[hi] - prefix[lo]) / (hi - lo) as f64
+    };
+    let quiet = QUIET_FRACTION * cfg.threshold_ue;
+    let k_trig = (((open.trigger_ns.saturating_sub(t0)) / period) as usize).min(n - 1);
+    let mut k_on = k_trig;
+    while k_on > 0 && smooth(k_on) > quiet {
+        k_on -= 1;
+    }
+    let mut k_off = n - 1;
+    while k_off > k_trig && smooth(k_off) <= quiet {
+        k_off -= 1;
+    }
+    (t0 + k_on as u64 * period, t0 + k_off as u64 * period)
 }
 
 /// Mean time and value of the grid samples `y[k]` (at `t0 + k·period`) in `[lo, hi]`, if
@@ -517,12 +574,26 @@ fn build_event(
             keep_start,
         )
     };
-    let pre = level(first.t, open.trigger_ns.saturating_sub(pre_ns / 2), true)
-        .filter(|_| open.trigger_ns - first.t >= pre_ns.saturating_sub(period_ns))
+    // The baseline windows must hold no load at all. A slow truck raises the strain long
+    // before it reaches the trigger, so the load's onset (and its end) are found by walking
+    // from the trigger (and from the end) over the excess smoothed across one vibration
+    // cycle, to where it is within `QUIET_FRACTION` of the threshold; each window stops one
+    // cycle (at least 0.1 s) short of it.
+    let (onset_ns, offset_ns) = load_extent(&samples, (first.t, period_ns), open, cfg, cycle_ns);
+    let margin = cycle_ns.unwrap_or(0).max(100_000_000);
+    let pre_hi = onset_ns.saturating_sub(margin);
+    // A window of at least one cycle (0.25 s without fn) before the onset is enough; a
+    // stream that starts with the load already on falls back to the tracker.
+    let min_window = cycle_ns.unwrap_or(250_000_000).max(3 * period_ns);
+    let pre = level(first.t, pre_hi, true)
+        .filter(|_| pre_hi.saturating_sub(first.t) >= min_window)
         .unwrap_or((first.t as f64, open.b));
     let post = match open.phase {
         Phase::Post { .. } if !truncated => {
-            level(last.t.saturating_sub(post_ns / 2), last.t + 1, false)
+            let lo = offset_ns
+                .saturating_add(margin)
+                .max(last.t.saturating_sub(post_ns / 2));
+            level(lo, last.t + 1, false)
         }
         _ => None,
     };
@@ -540,11 +611,24 @@ fn build_event(
 
     let kmax = (0..n).max_by(|&a, &b| excess[a].total_cmp(&excess[b]))?;
     let max_half = (cfg.peak_fit_max_half_window_s * NS_PER_S / period_ns as f64) as usize;
-    let (kpeak, peak_ue) = refine_peak(&excess, kmax, cfg.peak_fit_drop_fraction, max_half)
-        .unwrap_or((kmax as f64, excess[kmax]));
+    // The fit window follows the noise: samples within 30σ of the peak (σ from the pre-event
+    // window), at least 0.1 % and at most `peak_fit_drop_fraction` of the peak. Noise-free
+    // data then gets a local fit that finds the true crest; noisy data a wider, steadier one.
+    let k_pre_hi = ((pre_hi.saturating_sub(first.t)) / period_ns) as usize;
+    let sigma = noise_sigma(&samples[..k_pre_hi.min(n)]);
+    let peak_abs = excess[kmax].abs().max(f64::MIN_POSITIVE);
+    let drop = (30.0 * sigma / peak_abs).clamp(
+        MIN_PEAK_FIT_FRACTION.min(cfg.peak_fit_drop_fraction),
+        cfg.peak_fit_drop_fraction,
+    );
+    let (kpeak, peak_ue) =
+        refine_peak(&excess, kmax, drop, max_half).unwrap_or((kmax as f64, excess[kmax]));
     let peak_time_ns = (first.t as f64 + kpeak * period_ns as f64).round() as u64;
 
-    if count_humps(cfg, &excess, period_ns) >= 2 {
+    // Count humps over the load only (onset to end), not the quiet margins.
+    let k_on = ((onset_ns.saturating_sub(first.t)) / period_ns) as usize;
+    let k_off = (((offset_ns.saturating_sub(first.t)) / period_ns) as usize + 1).min(n);
+    if count_humps(cfg, &excess[k_on.min(k_off)..k_off], period_ns) >= 2 {
         flags.push(Flag::MultiplePresence);
     }
     flags.sort();

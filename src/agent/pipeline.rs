@@ -692,7 +692,12 @@ mod tests {
             // Peak strain within 0.5 % (observed ≤ 0.3 %: the post-event level still carries
             // some free vibration).
             let want_ue = top[1] * b.gauge_c_m / b.ei_nm2 * 1e6;
-            assert!((e.strain_peak_ue - want_ue).abs() < 0.005 * want_ue);
+            assert!(
+                (e.strain_peak_ue - want_ue).abs() < 0.005 * want_ue,
+                "{speed_kmh} km/h: peak {} vs {want_ue} µε, baseline {}",
+                e.strain_peak_ue,
+                e.baseline_ue
+            );
             // The acceleration read at the reported instant is the simulated one there.
             let i = ((t_s(e.peak_time_ns)) * 1e4).round() as usize;
             assert!(
