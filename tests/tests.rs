@@ -1,3 +1,4 @@
 //! Integration tests: one binary, a module per purpose.
 
+mod simulate;
 mod vbi_verification;

@@ -44,6 +44,8 @@ pub const MIXED_COUNTS: [(VehicleClass, f64); 3] = [
 /// the bridge (when the gap before it is shorter than its approach, the approach shrinks to
 /// the distance it covers in the gap, down to this).
 pub const MIN_APPROACH_M: f64 = 0.5;
+/// Draws of one fleet vehicle before giving up on a model that cannot carry it.
+const MAX_REDRAWS: usize = 100;
 /// Salt of the fleet random stream (vehicles, speeds).
 const FLEET_SALT: u64 = 0xF1EE_7000_0000_0001;
 /// Salt of the gap random stream.
@@ -582,7 +584,7 @@ fn resolve_rates(r: &RatesSection, p: &mut Problems) -> Option<Rates> {
             return None;
         }
         let ns = 1e9 / hz;
-        if (ns - ns.round()).abs() > 1e-6 * ns {
+        if (ns - ns.round()).abs() > 1e-3 {
             p.add(
                 key,
                 format!("1e9/{hz} = {ns} ns is not a whole number of nanoseconds"),
@@ -759,9 +761,20 @@ fn draw_fleet(
                     }
                     pick
                 };
-                let v = g.draw(rng);
-                if let Err(e) = Vehicle::new(&v.spec) {
-                    p.add(&format!("fleet vehicle {k}"), e);
+                // A vehicle the model cannot carry (an almost empty axle lighter than its
+                // own unsprung mass) is drawn again, like the generator's GVM rejection.
+                let mut v = g.draw(rng);
+                let mut tries = 1;
+                while let Err(e) = Vehicle::new(&v.spec) {
+                    if tries >= MAX_REDRAWS {
+                        p.add(
+                            &format!("fleet vehicle {k}"),
+                            format!("no valid vehicle in {MAX_REDRAWS} draws: {e}"),
+                        );
+                        break;
+                    }
+                    v = g.draw(rng);
+                    tries += 1;
                 }
                 out.push((v.spec.class.name().to_string(), v.spec, v.speed_kmh));
             }
