@@ -724,3 +724,25 @@ fn bad_inputs_give_one_clear_error_and_write_nothing() {
     assert_eq!(code, 2);
     assert!(err.contains("nothing to write"), "{err}");
 }
+
+/// `recordings/demo.mcap` is what `recordings/README.md`'s one command writes.
+#[test]
+fn demo_recording_regenerates_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo.mcap");
+    ok(&[
+        "simulate",
+        "--scenario",
+        "config/scenarios/demo.toml",
+        "--out",
+        s(&out),
+    ]);
+    let fresh = std::fs::read(&out).unwrap();
+    let checked_in =
+        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/recordings/demo.mcap")).unwrap();
+    assert!(fresh.len() <= 5_000_000, "{} bytes", fresh.len());
+    assert!(
+        fresh == checked_in,
+        "recordings/demo.mcap is stale: regenerate it with the command in recordings/README.md"
+    );
+}
