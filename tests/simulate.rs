@@ -746,3 +746,59 @@ fn demo_recording_regenerates_byte_for_byte() {
         "recordings/demo.mcap is stale: regenerate it with the command in recordings/README.md"
     );
 }
+
+/// 10 000 BD7 drawn through a scenario's `[fleet]` match Tables 5.1, 5.2, 5.3 and 5.6
+/// (means within 2 %, every value inside the table's min–max). The tables describe the whole
+/// population, so the 25 t exclusion is switched off here.
+#[test]
+fn ten_thousand_fleet_bd7_match_tables_5_1_5_2_5_3_5_6() {
+    let sc = Scenario::from_toml(
+        "vehicles = 10000\nseed = 77\n[fleet]\nclass = \"bd7\"\nexclude_below_kg = 0.0\n",
+        Path::new("t.toml"),
+    )
+    .unwrap();
+    let plan = sc.resolve(&Overrides::default(), None).unwrap();
+    let st = daf::vbi::fleet::class_stats(VehicleClass::Bd7).unwrap();
+    let check = |what: &str, q: daf::vbi::fleet::Range3, vals: Vec<f64>| {
+        let m = vals.iter().sum::<f64>() / vals.len() as f64;
+        assert!(
+            (m - q.mean).abs() / q.mean < 0.02,
+            "{what}: mean {m:.3} vs {}",
+            q.mean
+        );
+        for v in vals {
+            assert!(
+                v >= q.min - 1e-9 && v <= q.max + 1e-9,
+                "{what}: {v} outside {q:?}"
+            );
+        }
+    };
+    let vs = &plan.vehicles;
+    assert_eq!(vs.len(), 10_000);
+    check(
+        "speed (Table 5.1)",
+        st.speed_kmh,
+        vs.iter().map(|v| v.speed_mps * 3.6).collect(),
+    );
+    check(
+        "GVM (Table 5.2)",
+        st.gvm_t,
+        vs.iter().map(|v| v.spec.gvw_kg() / 1000.0).collect(),
+    );
+    for (i, q) in st.axle_loads_t.iter().enumerate() {
+        check(
+            &format!("axle {} (Table 5.3)", i + 1),
+            *q,
+            vs.iter()
+                .map(|v| v.spec.axle_loads_kg[i] / 1000.0)
+                .collect(),
+        );
+    }
+    for (i, q) in st.spacings_m.iter().enumerate() {
+        check(
+            &format!("spacing {} (Table 5.6)", i + 1),
+            *q,
+            vs.iter().map(|v| v.spec.axle_spacings_m[i]).collect(),
+        );
+    }
+}
