@@ -20,10 +20,10 @@ pub struct Args {
     #[arg(long, value_name = "SPAN|NAME")]
     pub bridge: Option<String>,
     /// One vehicle preset for every crossing: moving-force, sprung-mass, quarter-car,
-    /// two-axle, sa5, sa6, bd7 (replaces the file's [fleet]).
+    /// two-axle, sa5, sa6, bd7 (replaces the file's `[fleet]`).
     #[arg(long, value_name = "PRESET")]
     pub vehicle: Option<String>,
-    /// Fleet: bd7, sa6, sa5, mixed, or a WIM CSV file (replaces the file's [vehicle]).
+    /// Fleet: bd7, sa6, sa5, mixed, or a WIM CSV file (replaces the file's `[vehicle]`).
     #[arg(long, value_name = "CLASS|WIM.csv")]
     pub fleet: Option<String>,
     /// Number of vehicles.
@@ -38,7 +38,7 @@ pub struct Args {
     /// Base seed of every random stream.
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
-    /// Sensor preset: none, mems, piezo (replaces the file's [sensors]).
+    /// Sensor preset: none, mems, piezo (replaces the file's `[sensors]`).
     #[arg(long, value_name = "none|mems|piezo")]
     pub noise: Option<String>,
     /// Also write both sensor channels as 32-bit float WAV files with JSON sidecars here.
