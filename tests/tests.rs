@@ -1,4 +1,5 @@
 //! Integration tests: one binary, a module per purpose.
 
 mod agent_accuracy;
+mod simulate;
 mod vbi_verification;
