@@ -1,16 +1,21 @@
-//! The agent against ground truth: fresh `daf simulate` recordings of isolated BD7 crossings
-//! on a short, a medium and a long stock bridge, replayed through the pipeline.
+//! The agent against ground truth: fresh `daf simulate` recordings (tests pick their own
+//! seeds) replayed through the pipeline. Figures are printed (`--nocapture`) for
+//! docs/agent.md.
 
-use daf::agent::config::AgentConfig;
-use daf::agent::replay::{match_truth, replay, ReplayOutcome};
-use std::path::Path;
+use daf::agent::config::{AccelFilter, AgentConfig};
+use daf::agent::replay::{replay, ReplayOutcome};
+use daf::signal::{Event, Truth};
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
-pub fn simulate(dir: &Path, name: &str, args: &[&str]) -> std::path::PathBuf {
-    let out = dir.join(name);
+/// Run `daf simulate` on a scenario text written to `dir/name.toml`.
+pub fn simulate_scenario(dir: &Path, name: &str, toml: &str) -> PathBuf {
+    let scen = dir.join(format!("{name}.toml"));
+    std::fs::write(&scen, toml).unwrap();
+    let out = dir.join(format!("{name}.mcap"));
     let st = Command::new(env!("CARGO_BIN_EXE_daf"))
-        .arg("simulate")
-        .args(args)
+        .args(["simulate", "--scenario"])
+        .arg(&scen)
         .arg("--out")
         .arg(&out)
         .output()
@@ -23,41 +28,32 @@ pub fn simulate(dir: &Path, name: &str, args: &[&str]) -> std::path::PathBuf {
     out
 }
 
-fn replay_file(path: &Path) -> ReplayOutcome {
-    replay(&[path.to_path_buf()], AgentConfig::default(), &mut []).expect("replay")
+fn scenario(
+    span: u32,
+    vehicles: u32,
+    seed: u64,
+    noise: &str,
+    strain_hz: f64,
+    accel_hz: f64,
+) -> String {
+    format!(
+        "seed = {seed}\nvehicles = {vehicles}\n[bridge]\nstock_span_m = {span}.0\n[fleet]\nclass = \"bd7\"\n\
+         [sensors]\npreset = \"{noise}\"\n[rates]\nstrain_hz = {strain_hz}\naccel_hz = {accel_hz}\n"
+    )
 }
 
-#[test]
-fn isolated_bd7_noise_free_short_medium_long() {
-    let dir = tempfile::tempdir().unwrap();
-    for (span, seed) in [("10", "101"), ("25", "202"), ("40", "303")] {
-        let f = simulate(
-            dir.path(),
-            &format!("s{span}.mcap"),
-            &[
-                "--bridge",
-                span,
-                "--fleet",
-                "bd7",
-                "--vehicles",
-                "12",
-                "--noise",
-                "none",
-                "--seed",
-                seed,
-            ],
-        );
-        let o = replay_file(&f);
-        assert_eq!(o.truth.len(), 12);
-        assert_eq!(
-            o.events.len(),
-            12,
-            "{span} m: every vehicle once, nothing in the gaps"
-        );
-        let period_ns = 10_000_000; // 100 Hz strain
-        let (mut worst_m, mut worst_a, mut worst_t) = (0.0f64, 0.0f64, 0u64);
-        for t in &o.truth {
-            let hits: Vec<_> = o
+fn replay_file(path: &Path, cfg: AgentConfig) -> ReplayOutcome {
+    replay(&[path.to_path_buf()], cfg, &mut []).expect("replay")
+}
+
+/// Each truth record with the one event whose window holds its peak; panics unless every
+/// vehicle has exactly one event and no event is left over (nothing in the quiet gaps).
+fn pairs<'a>(o: &'a ReplayOutcome, what: &str) -> Vec<(&'a Event, &'a Truth)> {
+    assert_eq!(o.events.len(), o.truth.len(), "{what}: events vs vehicles");
+    o.truth
+        .iter()
+        .map(|t| {
+            let hits: Vec<&Event> = o
                 .events
                 .iter()
                 .filter(|e| e.start_time_ns <= t.peak_time_ns && t.peak_time_ns <= e.end_time_ns)
@@ -65,41 +61,242 @@ fn isolated_bd7_noise_free_short_medium_long() {
             assert_eq!(
                 hits.len(),
                 1,
-                "{span} m: vehicle {} matched {} events",
+                "{what}: vehicle {} matched {} events",
                 t.vehicle_id,
                 hits.len()
             );
-            let e = hits[0];
-            assert_eq!(
-                match_truth(&o.truth, e, 2_000_000_000).map(|x| x.vehicle_id),
-                Some(t.vehicle_id)
-            );
-            worst_m =
-                worst_m.max((e.total_moment_nm - t.total_moment_nm).abs() / t.total_moment_nm);
-            worst_a = worst_a.max((e.accel_at_peak_mps2 - t.accel_at_peak_mps2).abs());
-            worst_t = worst_t.max(e.peak_time_ns.abs_diff(t.peak_time_ns));
-        }
+            (hits[0], t)
+        })
+        .collect()
+}
+
+struct Errors {
+    moment: f64,
+    accel: f64,
+    time_ns: u64,
+}
+
+fn worst(p: &[(&Event, &Truth)]) -> Errors {
+    let mut e = Errors {
+        moment: 0.0,
+        accel: 0.0,
+        time_ns: 0,
+    };
+    for (ev, t) in p {
+        e.moment = e
+            .moment
+            .max((ev.total_moment_nm - t.total_moment_nm).abs() / t.total_moment_nm);
+        e.accel = e
+            .accel
+            .max((ev.accel_at_peak_mps2 - t.accel_at_peak_mps2).abs());
+        e.time_ns = e.time_ns.max(ev.peak_time_ns.abs_diff(t.peak_time_ns));
+    }
+    e
+}
+
+#[test]
+fn isolated_bd7_noise_free_default_rates() {
+    // Default sensor rates: strain 100 Hz, accel 200 Hz.
+    let dir = tempfile::tempdir().unwrap();
+    for (span, seed) in [(10, 101), (25, 202), (40, 303)] {
+        let f = simulate_scenario(
+            dir.path(),
+            &format!("d{span}"),
+            &scenario(span, 12, seed, "none", 100.0, 200.0),
+        );
+        let o = replay_file(&f, AgentConfig::default());
+        let p = pairs(&o, &format!("{span} m"));
+        let w = worst(&p);
         eprintln!(
-            "{span} m: total moment worst {:.3} %, accel at peak worst {:.4} m/s², peak time worst {:.1} ms",
-            worst_m * 100.0,
-            worst_a,
-            worst_t as f64 / 1e6
+            "noise-free 100/200 Hz, {span} m: total moment worst {:.3} %, peak time worst {:.2} ms, accel at peak worst {:.4} m/s²",
+            w.moment * 100.0,
+            w.time_ns as f64 / 1e6,
+            w.accel
         );
         assert!(
-            worst_m < 0.01,
+            w.moment < 0.01,
             "{span} m: total moment off by {:.3} %",
-            worst_m * 100.0
+            w.moment * 100.0
         );
-        if std::env::var("DAF_SOFT").is_err() {
-            assert!(
-                worst_a < 0.003,
-                "{span} m: accel at peak off by {worst_a} m/s²"
-            );
-        }
         assert!(
-            worst_t <= period_ns,
+            w.time_ns <= 10_000_000,
             "{span} m: peak time off by {} ms",
-            worst_t as f64 / 1e6
+            w.time_ns as f64 / 1e6
         );
     }
+}
+
+#[test]
+fn isolated_bd7_noise_free_1khz_corresponding_acceleration() {
+    // 0.003 m/s² needs the peak instant to a fraction of a millisecond: the acceleration at
+    // the peak changes by ~7 mm/s² per ms on a 25 m span. 1 kHz strain and acceleration.
+    let dir = tempfile::tempdir().unwrap();
+    for (span, seed) in [(10, 11), (25, 22), (40, 33)] {
+        let f = simulate_scenario(
+            dir.path(),
+            &format!("k{span}"),
+            &scenario(span, 12, seed, "none", 1000.0, 1000.0),
+        );
+        // The raw acceleration at the instant (the default low-pass is for noisy sensors).
+        let mut cfg = AgentConfig::default();
+        cfg.estimator.accel_filter = AccelFilter::None;
+        let o = replay_file(&f, cfg);
+        let w = worst(&pairs(&o, &format!("{span} m")));
+        eprintln!(
+            "noise-free 1 kHz, {span} m: accel at peak worst {:.5} m/s², peak time worst {:.3} ms, moment worst {:.4} %",
+            w.accel,
+            w.time_ns as f64 / 1e6,
+            w.moment * 100.0
+        );
+        assert!(
+            w.accel < 0.003,
+            "{span} m: accel at peak off by {} m/s²",
+            w.accel
+        );
+        assert!(
+            w.time_ns <= 1_000_000,
+            "{span} m: peak time off by {} ms",
+            w.time_ns as f64 / 1e6
+        );
+        assert!(w.moment < 0.01);
+    }
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0);
+    for x in v {
+        s += x;
+        n += 1;
+    }
+    s / n.max(1) as f64
+}
+
+/// Mean |DAF − truth| and mean |a − truth| of a recording replayed with a filter.
+fn filter_errors(f: &Path, filter: AccelFilter, what: &str) -> (f64, f64) {
+    let mut cfg = AgentConfig::default();
+    cfg.estimator.accel_filter = filter;
+    let o = replay_file(f, cfg);
+    let p = pairs(&o, what);
+    let daf_err = mean(
+        p.iter()
+            .filter_map(|(e, t)| e.daf.map(|d| (d - t.daf).abs())),
+    );
+    let acc_err = mean(
+        p.iter()
+            .map(|(e, t)| (e.accel_at_peak_mps2 - t.accel_at_peak_mps2).abs()),
+    );
+    (daf_err, acc_err)
+}
+
+#[test]
+fn mems_noise_and_drift_detection_complete_filter_comparison() {
+    // Every vehicle is still detected exactly once under MEMS noise and strain drift
+    // (`pairs` checks it), with and without filters; the DAF error of each filter is
+    // reported for noise-free and MEMS recordings, and the default must be the better one
+    // under noise.
+    let dir = tempfile::tempdir().unwrap();
+    let filters = [
+        ("none", AccelFilter::None),
+        ("lowpass 1.5·fn", AccelFilter::LowpassFn { factor: 1.5 }),
+        ("lowpass 2·fn", AccelFilter::LowpassFn { factor: 2.0 }),
+        ("lowpass 3·fn", AccelFilter::LowpassFn { factor: 3.0 }),
+        (
+            "bandpass 0.5–2·fn",
+            AccelFilter::Bandpass {
+                low_factor: 0.5,
+                high_factor: 2.0,
+            },
+        ),
+    ];
+    let mut by_filter = vec![(0.0, 0.0); filters.len()];
+    for (span, seed) in [(15, 404), (30, 405), (40, 406)] {
+        for noise in ["none", "mems"] {
+            let text = scenario(span, 20, seed, noise, 100.0, 200.0).replace(
+                &format!("preset = \"{noise}\"\n"),
+                &format!(
+                    "preset = \"{noise}\"\nstrain_drift_ue = 3.0\nstrain_drift_period_s = 600.0\n"
+                ),
+            );
+            let f = simulate_scenario(dir.path(), &format!("{noise}{span}"), &text);
+            for (i, (name, filter)) in filters.iter().enumerate() {
+                let (d, a) = filter_errors(&f, filter.clone(), &format!("{noise} {span} m {name}"));
+                eprintln!(
+                    "{noise:>4} + drift, {span} m, 20 BD7, accel filter {name:<18}: mean |DAF − truth| {d:.4}, mean |a − truth| {a:.4} m/s²"
+                );
+                if noise == "mems" {
+                    by_filter[i].0 += d / 3.0;
+                    by_filter[i].1 += a / 3.0;
+                }
+            }
+        }
+    }
+    let default = AgentConfig::default().estimator.accel_filter;
+    let best = by_filter
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
+        .map(|(i, _)| i)
+        .unwrap();
+    let di = filters
+        .iter()
+        .position(|(_, f)| *f == default)
+        .expect("default is one of the candidates");
+    eprintln!(
+        "MEMS mean |DAF − truth| by filter: {:?}; default {}",
+        by_filter, filters[di].0
+    );
+    assert!(
+        by_filter[di].0 <= by_filter[best].0 * 1.05,
+        "default filter {} is not the best under noise ({})",
+        filters[di].0,
+        filters[best].0
+    );
+}
+
+#[test]
+fn dls_method_over_200_vehicles_beside_the_truth() {
+    // The thesis (Section 8.6.1): mean DAF 1.0396 (VBI) vs 1.0350 (DLS), static-moment error
+    // mean 1.7 %, max 11.5 %. Here: 210 BD7 over short, medium and long stock spans.
+    let dir = tempfile::tempdir().unwrap();
+    let mut all = Vec::new();
+    for (span, seed) in [
+        (15, 1),
+        (20, 2),
+        (25, 3),
+        (30, 4),
+        (35, 5),
+        (40, 6),
+        (28, 7),
+    ] {
+        let f = simulate_scenario(
+            dir.path(),
+            &format!("p{span}"),
+            &scenario(span, 30, seed, "none", 100.0, 200.0),
+        );
+        let o = replay_file(&f, AgentConfig::default());
+        for (e, t) in pairs(&o, &format!("{span} m")) {
+            if let Some(d) = e.daf {
+                all.push((
+                    d,
+                    t.daf,
+                    (e.static_moment_nm - t.static_moment_nm) / t.static_moment_nm,
+                ));
+            }
+        }
+    }
+    let n = all.len();
+    assert!(n >= 200, "{n} vehicles with a DAF");
+    let est = mean(all.iter().map(|p| p.0));
+    let tru = mean(all.iter().map(|p| p.1));
+    let mut errs: Vec<f64> = all.iter().map(|p| p.2.abs() * 100.0).collect();
+    errs.sort_by(f64::total_cmp);
+    eprintln!(
+        "DLS (Eq. 8.4) over {n} BD7 on 15–40 m: mean DAF {est:.4} (DLS) vs {tru:.4} (truth); static-moment error mean {:.2} %, median {:.2} %, 95th pct {:.2} %, max {:.2} % (thesis: 1.0350 vs 1.0396, 1.7 % / 11.5 %)",
+        mean(errs.iter().copied()),
+        errs[n / 2],
+        errs[n * 95 / 100],
+        errs[n - 1]
+    );
+    // Eq. 8.4 was fitted to another solver; the agent must still be in the right range.
+    assert!((est - tru).abs() < 0.05, "mean DAF {est} vs truth {tru}");
 }

@@ -260,7 +260,8 @@ fn truth_daf_equals_the_solver_run_directly() {
     assert_eq!(t.strain_peak_ue, t.total_moment_nm * c_over_ei);
     let start = 1_767_225_600_000_000_000u64;
     let step_ns = |i: usize| start + (i as u128 * num as u128 / den as u128) as u64;
-    assert_eq!(t.peak_time_ns, step_ns(peak.index));
+    assert_eq!(t.peak_time_ns, start + (peak.t_s * 1e9).round() as u64);
+    assert!(t.peak_time_ns.abs_diff(step_ns(peak.index)) <= step_ns(1) - start);
     assert_eq!(t.enter_time_ns, step_ns(e));
     assert_eq!(t.leave_time_ns, step_ns(l));
     assert!(t.enter_time_ns < t.peak_time_ns && t.peak_time_ns < t.leave_time_ns);
@@ -513,7 +514,14 @@ fn wav_and_timeseries_outputs() {
     assert!((smax - p * 25.0 / 4.0).abs() / smax < 0.01, "{smax}");
     let t = read(&out).truth[0].clone();
     let peak_row = rows.iter().max_by(|a, b| a[4].total_cmp(&b[4])).unwrap();
-    assert_eq!(peak_row[4], t.total_moment_nm);
+    // The truth peak is refined between solver steps (parabola through the three samples
+    // around the largest): at or just above the largest sample.
+    assert!(
+        t.total_moment_nm >= peak_row[4] && t.total_moment_nm <= peak_row[4] * (1.0 + 1e-3),
+        "{} vs largest sample {}",
+        t.total_moment_nm,
+        peak_row[4]
+    );
     for ch in ["strain", "accel"] {
         assert!(wav.join(format!("{ch}.wav")).exists());
         let side: serde_json::Value =

@@ -204,7 +204,9 @@ impl Default for EstimatorConfig {
             envelope_fn_max_hz: DEFAULT_ENVELOPE_FN_MAX_HZ,
             envelope_accel_limit_mps2: DEFAULT_ENVELOPE_ACCEL_LIMIT_MPS2,
             envelope_accel_limit_below_fn_hz: DEFAULT_ENVELOPE_ACCEL_LIMIT_BELOW_FN_HZ,
-            accel_filter: AccelFilter::None,
+            accel_filter: AccelFilter::LowpassFn {
+                factor: DEFAULT_ACCEL_LOWPASS_FACTOR,
+            },
             accel_filter_order: DEFAULT_ACCEL_FILTER_ORDER,
             accel_filter_window_s: DEFAULT_ACCEL_FILTER_WINDOW_S,
             strain_only_cutoff_factor: DEFAULT_STRAIN_ONLY_CUTOFF_FACTOR,
@@ -225,17 +227,27 @@ fn default_bandpass_high_factor() -> f64 {
     DEFAULT_BANDPASS_HIGH_FACTOR
 }
 
+/// Default acceleration low-pass cutoff as a multiple of fn. Chosen by measurement
+/// (`tests/agent_accuracy.rs`, docs/agent.md): under MEMS noise (25 µg/√Hz) it cuts the mean
+/// |DAF − truth| over BD7 on 15/30/40 m from 0.032 (raw) to 0.027, the best of raw, 1.5, 2
+/// and 3·fn low-pass and a 0.5–2·fn band-pass; noise-free, all are within ±0.002.
+pub const DEFAULT_ACCEL_LOWPASS_FACTOR: f64 = 3.0;
+
 /// Zero-phase acceleration filter (TOML: `accel_filter = { kind = "lowpass", cutoff_hz = 20 }`).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum AccelFilter {
     /// Read the raw acceleration.
-    #[default]
     None,
     /// Butterworth low-pass.
     Lowpass {
         /// Cutoff, Hz (> 0, below Nyquist of the accelerometer).
         cutoff_hz: f64,
+    },
+    /// Butterworth low-pass at `factor·fn` (follows the bridge; `kind = "lowpass_fn"`).
+    LowpassFn {
+        /// Cutoff as a multiple of fn (> 0).
+        factor: f64,
     },
     /// Butterworth band-pass from `low_factor·fn` to `high_factor·fn`.
     Bandpass {
@@ -543,6 +555,9 @@ impl AgentConfig {
             AccelFilter::None => {}
             AccelFilter::Lowpass { cutoff_hz } => {
                 c.positive("estimator.accel_filter.cutoff_hz", cutoff_hz)
+            }
+            AccelFilter::LowpassFn { factor } => {
+                c.positive("estimator.accel_filter.factor", factor)
             }
             AccelFilter::Bandpass {
                 low_factor,

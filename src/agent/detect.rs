@@ -401,7 +401,7 @@ impl Detector {
             &self.cfg,
             &open,
             self.period_ns,
-            (self.pre_ns, self.post_ns),
+            self.post_ns,
             self.cycle_ns,
             truncated,
         );
@@ -419,18 +419,22 @@ impl Detector {
 }
 
 /// Smallest peak-fit window, as a fraction of the peak (noise-free data).
-const MIN_PEAK_FIT_FRACTION: f64 = 0.001;
+const MIN_PEAK_FIT_FRACTION: f64 = 1e-5;
 
-/// White-noise σ of a signal from its first differences (median absolute deviation, so
-/// slow drift and low-frequency vibration barely count); 0 with fewer than 8 samples.
+/// White-noise σ of a signal from its second differences (median absolute deviation):
+/// drift and the bridge's low-frequency vibration cancel in them (their second difference
+/// scales with (2π·f/fs)²), white noise does not (variance 6σ²). 0 with fewer than 8 samples.
 fn noise_sigma(y: &[f64]) -> f64 {
     if y.len() < 8 {
         return 0.0;
     }
-    let mut d: Vec<f64> = y.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+    let mut d: Vec<f64> = y
+        .windows(3)
+        .map(|w| (w[2] - 2.0 * w[1] + w[0]).abs())
+        .collect();
     let mid = d.len() / 2;
     d.select_nth_unstable_by(mid, f64::total_cmp);
-    d[mid] * 1.4826 / std::f64::consts::SQRT_2
+    d[mid] * 1.4826 / 6f64.sqrt()
 }
 
 /// Fraction of the trigger threshold below which the smoothed excess counts as "no load".
@@ -510,7 +514,7 @@ fn build_event(
     cfg: &DetectorConfig,
     open: &Open,
     nominal_period_ns: u64,
-    (pre_ns, post_ns): (u64, u64),
+    post_ns: u64,
     cycle_ns: Option<u64>,
     truncated: bool,
 ) -> Option<DetectedEvent> {
@@ -612,7 +616,7 @@ fn build_event(
     let kmax = (0..n).max_by(|&a, &b| excess[a].total_cmp(&excess[b]))?;
     let max_half = (cfg.peak_fit_max_half_window_s * NS_PER_S / period_ns as f64) as usize;
     // The fit window follows the noise: samples within 30σ of the peak (σ from the pre-event
-    // window), at least 0.1 % and at most `peak_fit_drop_fraction` of the peak. Noise-free
+    // window), at least 1e-5 and at most `peak_fit_drop_fraction` of the peak. Noise-free
     // data then gets a local fit that finds the true crest; noisy data a wider, steadier one.
     let k_pre_hi = ((pre_hi.saturating_sub(first.t)) / period_ns) as usize;
     let sigma = noise_sigma(&samples[..k_pre_hi.min(n)]);

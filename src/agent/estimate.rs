@@ -150,6 +150,7 @@ impl Estimator {
         let fs = NS_PER_S / w.period_ns.max(1) as f64;
         let sos = match self.cfg.accel_filter {
             AccelFilter::Lowpass { cutoff_hz } => Sos::lowpass(order, cutoff_hz, fs),
+            AccelFilter::LowpassFn { factor } => Sos::lowpass(order, factor * self.fn_hz, fs),
             AccelFilter::Bandpass {
                 low_factor,
                 high_factor,
@@ -375,7 +376,11 @@ mod tests {
         });
         let peak = T0 + 10_001_000_000;
         let t = 10.001;
-        let raw = Estimator::new(&bridge(), &EstimatorConfig::default());
+        let raw_cfg = EstimatorConfig {
+            accel_filter: AccelFilter::None,
+            ..EstimatorConfig::default()
+        };
+        let raw = Estimator::new(&bridge(), &raw_cfg);
         // Unfiltered: the linear interpolation between the samples at 10.000 and 10.005 s.
         let want = a(10.0) + 0.2 * (a(10.005) - a(10.0));
         assert!((raw.accel_at(&hist, peak).unwrap() - want).abs() < 1e-12);

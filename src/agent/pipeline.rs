@@ -303,6 +303,13 @@ impl Pipeline {
 
 #[cfg(test)]
 mod tests {
+    /// Defaults, reading the raw acceleration (these tests compare it with analytic values).
+    fn raw_cfg() -> AgentConfig {
+        let mut c = AgentConfig::default();
+        c.estimator.accel_filter = crate::agent::config::AccelFilter::None;
+        c
+    }
+
     use super::*;
     use crate::agent::config::AlertRule;
     use crate::agent::detect::tests::{batches_of, strain_signal, test_humps, T0};
@@ -383,7 +390,7 @@ mod tests {
             (100, 333, -12_345_678, -1.0),
             (64, 1, 1_000_000_000, 5.0),
         ] {
-            let mut cfg = AgentConfig::default();
+            let mut cfg = raw_cfg();
             cfg.align.accel_clock_offset_ns = offset_ns;
             cfg.pipeline.first_event_id = 1000;
             let mut p = Pipeline::new(cfg, bridge()).unwrap();
@@ -427,7 +434,7 @@ mod tests {
     fn events_wait_for_acceleration_then_give_up_after_the_wait() {
         let humps = test_humps();
         let x = strain_signal(&humps, 85.0, 0.1, 12);
-        let mut p = Pipeline::new(AgentConfig::default(), bridge()).unwrap();
+        let mut p = Pipeline::new(raw_cfg(), bridge()).unwrap();
         // Acceleration only for the first 30 s, all of it up front.
         for b in accel_batches(30.0, 200, 0) {
             assert!(p.push(Channel::Accel, &b).is_empty());
@@ -461,7 +468,7 @@ mod tests {
         // The stream stops at the top of the last hump; accel stops earlier still.
         let humps = test_humps();
         let x = strain_signal(&humps, 70.0, 0.1, 13);
-        let mut cfg = AgentConfig::default();
+        let mut cfg = raw_cfg();
         cfg.pipeline.accel_wait_s = 20.0;
         let mut p = Pipeline::new(cfg, bridge()).unwrap();
         let strain = batches_of(&x, 25);
@@ -489,7 +496,7 @@ mod tests {
         let mut x = strain_signal(&humps, 85.0, 0.1, 14);
         x[100] = f64::NAN;
         x[2000] = f64::INFINITY;
-        let mut p = Pipeline::new(AgentConfig::default(), bridge()).unwrap();
+        let mut p = Pipeline::new(raw_cfg(), bridge()).unwrap();
         let strain = batches_of(&x, 100);
         let acc = accel_batches(85.0, 100, 0);
         let mut events = Vec::new();
@@ -542,7 +549,7 @@ mod tests {
     fn one_bogus_future_timestamp_per_channel_does_not_silence_it() {
         let humps = test_humps();
         let x = strain_signal(&humps, 85.0, 0.1, 16);
-        let mut p = Pipeline::new(AgentConfig::default(), bridge()).unwrap();
+        let mut p = Pipeline::new(raw_cfg(), bridge()).unwrap();
         let strain = batches_of(&x, 10);
         let acc = accel_batches(85.0, 20, 0);
         let future = |b: &SampleBatch| SampleBatch {
@@ -582,7 +589,7 @@ mod tests {
     #[test]
     fn events_serialize_with_the_domain_fields_and_null_for_missing_numbers() {
         let x = strain_signal(&test_humps()[..1], 20.0, 0.1, 17);
-        let mut p = Pipeline::new(AgentConfig::default(), bridge()).unwrap();
+        let mut p = Pipeline::new(raw_cfg(), bridge()).unwrap();
         let mut events = Vec::new();
         for b in batches_of(&x, 100) {
             events.extend(p.push(Channel::Strain, &b));
@@ -671,7 +678,7 @@ mod tests {
                 .map(|r| r[1] * b.gauge_c_m / b.ei_nm2 * 1e6)
                 .collect();
             let acc: Vec<f64> = sim.iter().step_by(50).map(|r| r[3]).collect();
-            let mut p = Pipeline::new(AgentConfig::default(), b.clone()).unwrap();
+            let mut p = Pipeline::new(raw_cfg(), b.clone()).unwrap();
             let mut events = Vec::new();
             for (k, sb) in batches_of(&strain, 20).iter().enumerate() {
                 events.extend(p.push(
@@ -721,7 +728,7 @@ mod tests {
     fn random_garbage_never_panics_and_is_counted() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(99);
-        let mut p = Pipeline::new(AgentConfig::default(), bridge()).unwrap();
+        let mut p = Pipeline::new(raw_cfg(), bridge()).unwrap();
         let (mut n_strain, mut n_accel) = (0u64, 0u64);
         let mut t = T0;
         for _ in 0..3000 {
@@ -772,7 +779,7 @@ mod tests {
 
     #[test]
     fn invalid_config_and_bridge_list_every_error() {
-        let mut cfg = AgentConfig::default();
+        let mut cfg = raw_cfg();
         cfg.detector.threshold_ue = -3.0;
         let mut b = bridge();
         b.gauge_c_m = 0.0;

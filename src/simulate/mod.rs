@@ -466,7 +466,10 @@ fn run_inner(plan: &Plan, out: &Outputs, cleanup: &mut Cleanup) -> Result<Summar
             class: pv.class.clone(),
             gvw_kg: pv.spec.gvw_kg(),
             speed_kmh: pv.speed_mps * 3.6,
-            peak_time_ns: abs(g0 + peak.index as u64),
+            // The refined instant of maximum moment (between solver steps), where the
+            // moment, static moment and acceleration of `peak` were read.
+            peak_time_ns: (abs(g0) as i128 + (peak.t_s * 1e9).round() as i128)
+                .clamp(0, u64::MAX as i128) as u64,
             total_moment_nm: peak.total_moment_nm,
             static_moment_nm: peak.static_moment_nm,
             daf: peak.daf,
