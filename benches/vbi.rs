@@ -4,13 +4,13 @@
 //! coupled system every step. Run: `cargo bench --bench vbi`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use daf::vbi::scenario::{run_crossing, with_method, CrossingSpec};
+use daf::vbi::samples;
+use daf::vbi::scenario::{run_crossing, with_method};
 use daf::vbi::solver::Method;
-use daf::vbi::vehicle::VehicleClass;
 use std::hint::black_box;
 
 fn bd7_crossing(c: &mut Criterion) {
-    let spec = CrossingSpec::stock(30.0, VehicleClass::Bd7, 80.0, 1).expect("stock spec");
+    let spec = samples::bd7_benchmark();
     let mut g = c.benchmark_group("bd7_30m_80kmh_classA");
     g.sample_size(30);
     let fast = with_method(spec.clone(), Method::Fast);

@@ -334,26 +334,9 @@ fn stock_frequencies_match_table_5_11_and_eq_8_5() {
 /// Section 6.4.1: SA6 mean vehicle on the 28 m stock bridge, 80 km/h, smooth road, with
 /// axle-group spacings d1/d2 (centre to centre) of 4/9.4 (A), 4/7.1 (B), 5.7/7.1 m (C).
 fn sa6_case(d1: f64, d2: f64) -> (f64, f64) {
-    let mut spec = VehicleSpec::mean(VehicleClass::Sa6);
-    // Groups: {1}, {2,3}, {4,5,6}; in-group spacings from Table 5.7 means.
-    let (s23, s45, s56) = (1.35, 1.35, 1.35);
-    let g2 = s23 / 2.0;
-    let g3 = (2.0 * s45 + s56) / 3.0; // tridem centroid behind axle 4
-    let s12 = d1 - g2;
-    let s34 = d2 - (s23 - g2) - g3;
-    spec.axle_spacings_m = vec![s12, s23, s34, s45, s56];
-    let b = stock::by_span(28.0).unwrap();
-    let beam = Beam::new(&b.beam_spec()).unwrap();
-    let veh = on_road(&spec, 80.0 / 3.6, 100.0);
-    let res = simulate(
-        &beam,
-        &[veh],
-        &RoadProfile::smooth(),
-        &SolverOptions::default(),
-        None,
-    )
-    .unwrap();
-    let p = res.peak().unwrap();
+    let p = daf::vbi::scenario::run_crossing(&daf::vbi::samples::sa6_section_6_4_1(d1, d2))
+        .unwrap()
+        .peak;
     (p.daf, p.accel_mps2)
 }
 
@@ -381,6 +364,78 @@ fn sa6_axle_group_spacing_experiment_section_6_4_1() {
             (ours.1 - acc).abs() < 0.005,
             "accel {} vs thesis {acc}",
             ours.1
+        );
+    }
+}
+
+#[test]
+fn several_vehicles_superpose_for_moving_forces_and_probes_read_the_beam() {
+    // Moving forces add no dynamics of their own, so the bridge is linear in them: two
+    // forces at different speeds and accelerations on the bridge at once must give the sum
+    // of the single-force responses (1e-9), in every output.
+    let beam = Beam::new(&stock::by_span(30.0).unwrap().beam_spec()).unwrap();
+    let mk = |p: f64, x0: f64, v: f64, a: f64| VehicleOnRoad {
+        vehicle: Vehicle::new(&VehicleSpec::moving_force(p)).unwrap(),
+        x_front_0_m: x0,
+        speed_mps: v,
+        accel_mps2: a,
+    };
+    let a = mk(200e3, 0.0, 22.0, 0.0);
+    let b = mk(150e3, -15.0, 27.0, 0.8);
+    let opts = SolverOptions {
+        probes_m: vec![15.0, 7.5],
+        ..SolverOptions::default()
+    };
+    let both = simulate(
+        &beam,
+        &[a.clone(), b.clone()],
+        &RoadProfile::smooth(),
+        &opts,
+        None,
+    )
+    .unwrap();
+    let n = both.len();
+    // Each single run is made at least as long as the joint one, then compared sample by
+    // sample over the joint horizon.
+    let single = |v: &VehicleOnRoad| {
+        let o = SolverOptions {
+            tail_s: opts.tail_s + (both.len() as f64 - 1.0) * opts.dt_s,
+            ..opts.clone()
+        };
+        simulate(
+            &beam,
+            std::slice::from_ref(v),
+            &RoadProfile::smooth(),
+            &o,
+            None,
+        )
+        .unwrap()
+    };
+    let (sa, sb) = (single(&a), single(&b));
+    for (name, x, y, z) in [
+        (
+            "deflection",
+            &both.deflection_m,
+            &sa.deflection_m,
+            &sb.deflection_m,
+        ),
+        ("moment", &both.moment_nm, &sa.moment_nm, &sb.moment_nm),
+        (
+            "static moment",
+            &both.static_moment_nm,
+            &sa.static_moment_nm,
+            &sb.static_moment_nm,
+        ),
+    ] {
+        let sum: Vec<f64> = (0..n).map(|i| y[i] + z[i]).collect();
+        let d = max_rel_diff(&sum, &x[..n]);
+        assert!(d < 1e-9, "{name}: superposition off by {d:e}");
+    }
+    // The probe at midspan reads the midspan deflection.
+    for i in 0..n {
+        assert!(
+            (both.probes_m[i][0] - both.deflection_m[i]).abs()
+                <= 1e-12 * both.deflection_m[i].abs().max(1e-12)
         );
     }
 }

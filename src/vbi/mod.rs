@@ -17,6 +17,7 @@
 pub mod beam;
 pub mod fleet;
 pub mod road;
+pub mod samples;
 pub mod scenario;
 pub mod solver;
 pub mod stock;
