@@ -248,16 +248,7 @@ mod tests {
     use std::f64::consts::PI;
 
     fn bridge() -> BridgeInfo {
-        BridgeInfo {
-            id: "b1".into(),
-            span_m: 30.0,
-            ei_nm2: 7.9e10,
-            mass_per_m_kg: 21068.0,
-            fn_hz: 3.39,
-            damping_ratio: 0.03,
-            gauge_c_m: 1.1,
-            dls: None,
-        }
+        crate::signal::test_bridge(None)
     }
 
     /// An event whose excess strain is `f(t)` on a 100 Hz grid over 10 s, peak given.

@@ -306,16 +306,7 @@ pub(crate) mod test_util {
     use crate::signal::{BridgeInfo, DlsCoefficients};
 
     pub fn bridge() -> BridgeInfo {
-        BridgeInfo {
-            id: "b1".into(),
-            span_m: 30.0,
-            ei_nm2: 7.9e10,
-            mass_per_m_kg: 21068.0,
-            fn_hz: 3.39,
-            damping_ratio: 0.03,
-            gauge_c_m: 1.1,
-            dls: Some(DlsCoefficients::EQ_8_4),
-        }
+        crate::signal::test_bridge(Some(DlsCoefficients::EQ_8_4))
     }
 }
 

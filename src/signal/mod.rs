@@ -320,6 +320,21 @@ pub struct Truth {
     pub leave_time_ns: u64,
 }
 
+/// The 30 m stock bridge (Table 5.11) as a recording describes it, for tests.
+#[cfg(test)]
+pub(crate) fn test_bridge(dls: Option<DlsCoefficients>) -> BridgeInfo {
+    BridgeInfo {
+        id: "b1".into(),
+        span_m: 30.0,
+        ei_nm2: 7.9e10,
+        mass_per_m_kg: 21068.0,
+        fn_hz: 3.39,
+        damping_ratio: 0.03,
+        gauge_c_m: 1.1,
+        dls,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
