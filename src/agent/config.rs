@@ -204,9 +204,7 @@ impl Default for EstimatorConfig {
             envelope_fn_max_hz: DEFAULT_ENVELOPE_FN_MAX_HZ,
             envelope_accel_limit_mps2: DEFAULT_ENVELOPE_ACCEL_LIMIT_MPS2,
             envelope_accel_limit_below_fn_hz: DEFAULT_ENVELOPE_ACCEL_LIMIT_BELOW_FN_HZ,
-            accel_filter: AccelFilter::LowpassFn {
-                factor: DEFAULT_ACCEL_LOWPASS_FACTOR,
-            },
+            accel_filter: AccelFilter::None,
             accel_filter_order: DEFAULT_ACCEL_FILTER_ORDER,
             accel_filter_window_s: DEFAULT_ACCEL_FILTER_WINDOW_S,
             strain_only_cutoff_factor: DEFAULT_STRAIN_ONLY_CUTOFF_FACTOR,
@@ -227,10 +225,14 @@ fn default_bandpass_high_factor() -> f64 {
     DEFAULT_BANDPASS_HIGH_FACTOR
 }
 
-/// Default acceleration low-pass cutoff as a multiple of fn. Chosen by measurement
-/// (`tests/agent_accuracy.rs`, docs/agent.md): under MEMS noise (25 µg/√Hz) it cuts the mean
-/// |DAF − truth| over BD7 on 15/30/40 m from 0.032 (raw) to 0.027, the best of raw, 1.5, 2
-/// and 3·fn low-pass and a 0.5–2·fn band-pass; noise-free, all are within ±0.002.
+/// Suggested low-pass cutoff as a multiple of fn when a filter is wanted.
+///
+/// Measured (`tests/agent_accuracy.rs`, docs/agent.md) on BD7 over 15/30/40 m stock bridges:
+/// under MEMS noise (25 µg/√Hz) a low-pass at 3·fn lowers the mean |DAF − truth| from
+/// 0.032 to 0.027, but every low-pass tried (1.5, 2, 3·fn) and the 0.5–2·fn band-pass bias
+/// the DAF low by 0.008–0.03 (noise-free too): Eq. 8.4 was fitted to the raw acceleration,
+/// whose content above fn it expects. The raw signal is unbiased (|bias| ≤ 0.01) — and an
+/// underestimated DAF is the unsafe side — so the default is no filter.
 pub const DEFAULT_ACCEL_LOWPASS_FACTOR: f64 = 3.0;
 
 /// Zero-phase acceleration filter (TOML: `accel_filter = { kind = "lowpass", cutoff_hz = 20 }`).
