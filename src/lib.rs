@@ -13,6 +13,7 @@
 //!   estimator are synchronous state machines; async lives only at the edges.
 //! - [`simulate`]: `daf simulate` — scenario file → MCAP recording with ground truth (sync,
 //!   over `vbi` and `recording`).
+//! - [`study`]: population studies (Chapter 7) and the DLS fit (Chapter 8).
 //! - [`cli`]: one file per subcommand; only `main` turns results into exit codes.
 
 pub mod agent;
@@ -20,4 +21,5 @@ pub mod cli;
 pub mod recording;
 pub mod signal;
 pub mod simulate;
+pub mod study;
 pub mod vbi;

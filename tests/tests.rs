@@ -2,4 +2,5 @@
 
 mod agent_accuracy;
 mod simulate;
+mod study;
 mod vbi_verification;

@@ -8,8 +8,10 @@
 //! - 2: usage or configuration error (flags, scenario or config file): nothing was run.
 //! - 3: internal error (a bug: please report it).
 
+pub mod fit;
 pub mod replay;
 pub mod simulate;
+pub mod study;
 pub mod validate_config;
 
 use clap::{Parser, Subcommand};
@@ -77,6 +79,10 @@ pub enum Command {
     Replay(replay::Args),
     /// Check an agent configuration file and list every error.
     ValidateConfig(validate_config::Args),
+    /// Monte Carlo population study over the bridge stock (resumable, shardable).
+    Study(study::Args),
+    /// Fit the Dynamic Load Signature to a study (k = 1, 2, 3; CV RMSE, AIC, intervals).
+    Fit(fit::Args),
 }
 
 /// Run the parsed command.
@@ -85,5 +91,7 @@ pub fn dispatch(cli: Cli) -> Result<(), Failure> {
         Command::Simulate(a) => simulate::run(a),
         Command::Replay(a) => replay::run(a),
         Command::ValidateConfig(a) => validate_config::run(a),
+        Command::Study(a) => study::run(a),
+        Command::Fit(a) => fit::run(a),
     }
 }

@@ -1,0 +1,77 @@
+//! `daf fit DIR`: fit the Dynamic Load Signature to a study (Tables 8.1–8.3) and write
+//! DIR/dls.toml, a `[estimator.dls]` section the agent configuration loads as is.
+
+use super::Failure;
+use crate::study::{fit, read_study};
+use anyhow::Context;
+use std::path::PathBuf;
+
+/// Arguments of `daf fit`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Study directory (with study.csv).
+    pub dir: PathBuf,
+    /// Exponent of fn written to dls.toml (default: the best by CV RMSE).
+    #[arg(long)]
+    pub exponent: Option<u32>,
+}
+
+/// Run `daf fit`.
+pub fn run(args: Args) -> Result<(), Failure> {
+    let path = args.dir.join("study.csv");
+    let rows = read_study(&path).map_err(Failure::input)?;
+    let fits: Vec<fit::Fit> = (1..=3).filter_map(|k| fit::fit(&rows, k)).collect();
+    if fits.len() != 3 {
+        return Err(Failure::input(anyhow::anyhow!(
+            "{}: too few or degenerate rows to fit ({} rows)",
+            path.display(),
+            rows.len()
+        )));
+    }
+    println!(
+        "DLS fit to {} crossings (thesis Table 8.2/8.3 in brackets: k = 2 wins)",
+        rows.len()
+    );
+    println!(
+        "  k          a            b      RMSE folds (kN·m)                        mean    AIC"
+    );
+    for f in &fits {
+        let folds: Vec<String> = f
+            .fold_rmse
+            .iter()
+            .map(|r| format!("{:7.2}", r / 1e3))
+            .collect();
+        println!(
+            "  {}  {:11.4e}  {:+9.5}   {}   {:7.2}  {:.6e}",
+            f.k,
+            f.a,
+            f.b,
+            folds.join(" "),
+            f.mean_rmse / 1e3,
+            f.aic
+        );
+    }
+    let best = fits
+        .iter()
+        .min_by(|a, b| a.mean_rmse.total_cmp(&b.mean_rmse))
+        .map(|f| f.k)
+        .unwrap_or(2);
+    let chosen = fits
+        .iter()
+        .find(|f| f.k == args.exponent.unwrap_or(best))
+        .ok_or_else(|| Failure::config(anyhow::anyhow!("--exponent must be 1, 2 or 3")))?;
+    println!(
+        "  k = {}: a = {:.4e} (95 % CI {:.4e}–{:.4e}), b = {:+.5} (95 % CI {:+.5}–{:+.5}); Eq. 8.4: a = 1.81e7 (1.79e7–1.83e7), b = −0.0171 (−0.0185–−0.0157)",
+        chosen.k, chosen.a, chosen.a_ci.0, chosen.a_ci.1, chosen.b, chosen.b_ci.0, chosen.b_ci.1
+    );
+    println!("per-bridge correlation of dynamic moment and acceleration (Table 8.1):");
+    for (s, r, n) in fit::per_bridge_correlation(&rows) {
+        println!("  {s:>4} m  r = {r:.2}  ({n} crossings)");
+    }
+    let out = args.dir.join("dls.toml");
+    std::fs::write(&out, chosen.toml_section())
+        .with_context(|| format!("{}: cannot write", out.display()))
+        .map_err(Failure::input)?;
+    println!("wrote {}", out.display());
+    Ok(())
+}

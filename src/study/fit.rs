@@ -1,0 +1,230 @@
+//! Least-squares fit of the Dynamic Load Signature `F_k(v̈, fn) = a·(v̈ − b)/fn^k`
+//! (thesis Table 8.2) to a study's dynamic moments, for k = 1, 2, 3: 5-fold cross-validation
+//! RMSE per fold and mean (Table 8.2), AIC = N·ln(SSE/N) + 2·p with p = 2 parameters
+//! (Eq. 8.3, Table 8.3), 95 % confidence intervals of a and b (normal approximation; b by the
+//! delta method), and the per-bridge correlation of dynamic moment and acceleration
+//! (Table 8.1).
+//!
+//! The model is linear in `p₁ = a` and `p₂ = −a·b`: `F = p₁·(v̈/fn^k) + p₂·(1/fn^k)`.
+
+use super::Row;
+use crate::signal::DlsCoefficients;
+use serde::Serialize;
+
+/// One fitted signature.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Fit {
+    /// Exponent of fn.
+    pub k: u32,
+    /// Scale a.
+    pub a: f64,
+    /// Offset b (Eq. 8.4 writes `v̈ + 0.0171`, i.e. b = −0.0171).
+    pub b: f64,
+    /// 95 % interval of a.
+    pub a_ci: (f64, f64),
+    /// 95 % interval of b.
+    pub b_ci: (f64, f64),
+    /// RMSE of each of the 5 folds, N·m.
+    pub fold_rmse: Vec<f64>,
+    /// Mean of the fold RMSEs, N·m.
+    pub mean_rmse: f64,
+    /// Eq. 8.3.
+    pub aic: f64,
+    /// Observations.
+    pub n: usize,
+}
+
+impl Fit {
+    /// As agent configuration coefficients.
+    pub fn coefficients(&self) -> DlsCoefficients {
+        DlsCoefficients {
+            a: self.a,
+            b: self.b,
+            exponent: self.k as f64,
+        }
+    }
+
+    /// A `[estimator.dls]` section the agent's configuration loads as is.
+    pub fn toml_section(&self) -> String {
+        format!(
+            "# Fitted by `daf fit` to {} crossings: a 95 % CI [{:.4e}, {:.4e}], b 95 % CI [{:.5}, {:.5}],\n# 5-fold CV RMSE {:.4e} N·m, AIC {:.6e}.\n[estimator.dls]\na = {:?}\nb = {:?}\nexponent = {:?}\n",
+            self.n, self.a_ci.0, self.a_ci.1, self.b_ci.0, self.b_ci.1, self.mean_rmse, self.aic,
+            self.a, self.b, self.k as f64
+        )
+    }
+}
+
+/// Least squares of `y = p1·x + p2·z`; returns (p1, p2, cov) or None if degenerate.
+fn lsq(x: &[f64], z: &[f64], y: &[f64]) -> Option<(f64, f64, [[f64; 2]; 2], f64)> {
+    let (mut sxx, mut sxz, mut szz, mut sxy, mut szy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for i in 0..y.len() {
+        sxx += x[i] * x[i];
+        sxz += x[i] * z[i];
+        szz += z[i] * z[i];
+        sxy += x[i] * y[i];
+        szy += z[i] * y[i];
+    }
+    let det = sxx * szz - sxz * sxz;
+    if det.abs() <= f64::EPSILON * sxx * szz || y.len() < 3 {
+        return None;
+    }
+    let p1 = (szz * sxy - sxz * szy) / det;
+    let p2 = (sxx * szy - sxz * sxy) / det;
+    let sse: f64 = (0..y.len())
+        .map(|i| (y[i] - p1 * x[i] - p2 * z[i]).powi(2))
+        .sum();
+    let s2 = sse / (y.len() as f64 - 2.0);
+    let cov = [
+        [s2 * szz / det, -s2 * sxz / det],
+        [-s2 * sxz / det, s2 * sxx / det],
+    ];
+    Some((p1, p2, cov, sse))
+}
+
+/// Fit `F_k` to the rows (dynamic moment against corresponding acceleration and fn).
+pub fn fit(rows: &[Row], k: u32) -> Option<Fit> {
+    let design = |r: &Row| {
+        let s = r.fn_hz.powi(k as i32);
+        (r.accel_mps2 / s, 1.0 / s, r.dynamic_moment_nm)
+    };
+    let cols = |rs: &[&Row]| {
+        let mut x = Vec::with_capacity(rs.len());
+        let mut z = Vec::with_capacity(rs.len());
+        let mut y = Vec::with_capacity(rs.len());
+        for r in rs {
+            let (a, b, c) = design(r);
+            x.push(a);
+            z.push(b);
+            y.push(c);
+        }
+        (x, z, y)
+    };
+    let all: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.accel_mps2.is_finite() && r.dynamic_moment_nm.is_finite())
+        .collect();
+    let (x, z, y) = cols(&all);
+    let (p1, p2, cov, sse) = lsq(&x, &z, &y)?;
+    let n = y.len();
+    let a = p1;
+    let b = -p2 / p1;
+    let sa = cov[0][0].sqrt();
+    // Delta method for b = −p2/p1.
+    let (g1, g2) = (p2 / (p1 * p1), -1.0 / p1);
+    let sb = (g1 * g1 * cov[0][0] + 2.0 * g1 * g2 * cov[0][1] + g2 * g2 * cov[1][1]).sqrt();
+    // 5-fold cross-validation, folds by row position.
+    let mut fold_rmse = Vec::with_capacity(5);
+    for f in 0..5 {
+        let train: Vec<&Row> = all
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % 5 != f)
+            .map(|(_, r)| *r)
+            .collect();
+        let test: Vec<&Row> = all
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % 5 == f)
+            .map(|(_, r)| *r)
+            .collect();
+        let (tx, tz, ty) = cols(&train);
+        let (q1, q2, _, _) = lsq(&tx, &tz, &ty)?;
+        let (vx, vz, vy) = cols(&test);
+        let mse = (0..vy.len())
+            .map(|i| (vy[i] - q1 * vx[i] - q2 * vz[i]).powi(2))
+            .sum::<f64>()
+            / vy.len().max(1) as f64;
+        fold_rmse.push(mse.sqrt());
+    }
+    let mean_rmse = fold_rmse.iter().sum::<f64>() / 5.0;
+    let aic = n as f64 * (sse / n as f64).ln() + 2.0 * 2.0;
+    Some(Fit {
+        k,
+        a,
+        b,
+        a_ci: (a - 1.96 * sa, a + 1.96 * sa),
+        b_ci: (b - 1.96 * sb, b + 1.96 * sb),
+        fold_rmse,
+        mean_rmse,
+        aic,
+        n,
+    })
+}
+
+/// Pearson correlation of dynamic moment and acceleration per span: (span, r, n).
+pub fn per_bridge_correlation(rows: &[Row]) -> Vec<(f64, f64, usize)> {
+    let mut spans: Vec<f64> = rows.iter().map(|r| r.span_m).collect();
+    spans.sort_by(f64::total_cmp);
+    spans.dedup();
+    spans
+        .into_iter()
+        .map(|s| {
+            let v: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| r.span_m == s)
+                .map(|r| (r.accel_mps2, r.dynamic_moment_nm))
+                .collect();
+            let n = v.len() as f64;
+            let (mx, my) = (
+                v.iter().map(|p| p.0).sum::<f64>() / n,
+                v.iter().map(|p| p.1).sum::<f64>() / n,
+            );
+            let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+            for (x, y) in &v {
+                sxy += (x - mx) * (y - my);
+                sxx += (x - mx) * (x - mx);
+                syy += (y - my) * (y - my);
+            }
+            (s, sxy / (sxx * syy).sqrt(), v.len())
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(i: u64, fn_hz: f64, a: f64, m: f64) -> Row {
+        Row {
+            index: i,
+            span_m: 30.0,
+            fn_hz,
+            class: "bd7".into(),
+            gvm_t: 40.0,
+            speed_kmh: 80.0,
+            daf: 1.1,
+            total_moment_nm: 2e6,
+            static_moment_nm: 2e6 - m,
+            dynamic_moment_nm: m,
+            accel_mps2: a,
+            seed: i,
+        }
+    }
+
+    #[test]
+    fn recovers_a_known_signature_and_prefers_its_exponent() {
+        // Data made from Eq. 8.4 plus deterministic scatter: the k = 2 fit must recover a and
+        // b within their intervals and win on CV RMSE and AIC.
+        let mut rows = Vec::new();
+        for i in 0..3000u64 {
+            let fn_hz = 2.6 + 6.0 * ((i * 37) % 101) as f64 / 100.0;
+            let a = 0.01 + 0.2 * ((i * 53) % 97) as f64 / 96.0;
+            let noise = 2e4 * (((i * 7919) % 1000) as f64 / 1000.0 - 0.5);
+            let m = DlsCoefficients::EQ_8_4.dynamic_moment_nm(a, fn_hz) + noise;
+            rows.push(row(i, fn_hz, a, m));
+        }
+        let fits: Vec<Fit> = (1..=3).map(|k| fit(&rows, k).unwrap()).collect();
+        let f2 = &fits[1];
+        assert!(f2.a_ci.0 <= 1.81e7 && 1.81e7 <= f2.a_ci.1, "{:?}", f2.a_ci);
+        assert!(
+            f2.b_ci.0 <= -0.0171 && -0.0171 <= f2.b_ci.1,
+            "{:?}",
+            f2.b_ci
+        );
+        assert!(f2.mean_rmse < fits[0].mean_rmse && f2.mean_rmse < fits[2].mean_rmse);
+        assert!(f2.aic < fits[0].aic && f2.aic < fits[2].aic);
+        // The section parses as agent configuration.
+        let cfg = crate::agent::config::AgentConfig::from_toml_str(&f2.toml_section()).unwrap();
+        assert_eq!(cfg.estimator.dls, Some(f2.coefficients()));
+    }
+}

@@ -1,0 +1,487 @@
+//! Population studies (thesis Chapter 7) and the fit of the Dynamic Load Signature
+//! (Chapter 8.4–8.5): Monte Carlo crossings of a fleet over a set of bridges, one row per
+//! crossing, deterministic by index whatever the sharding or thread count, resumable; and the
+//! least-squares fit of `F_k = a·(v̈ − b)/fn^k` for k = 1, 2, 3 with 5-fold cross-validation
+//! (Table 8.2), AIC (Eq. 8.3, Table 8.3) and 95 % confidence intervals of a and b.
+
+pub mod fit;
+
+use crate::vbi::beam::Beam;
+use crate::vbi::fleet::FleetGenerator;
+use crate::vbi::road::{RoadClass, RoadSpec};
+use crate::vbi::scenario::{item_seed, run_crossing, CrossingSpec, APPROACH_M};
+use crate::vbi::solver::{auto_dt_s, SolverOptions};
+use crate::vbi::stock;
+use crate::vbi::vehicle::VehicleClass;
+use crate::vbi::VbiError;
+use rand::SeedableRng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+
+/// Errors of a study.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// The study file is invalid.
+    #[error("{file}: {why}")]
+    Config { file: String, why: String },
+    /// A results file is damaged.
+    #[error("{file}: line {line}: {why}")]
+    Corrupt {
+        file: String,
+        line: usize,
+        why: String,
+    },
+    /// File system.
+    #[error("{file}: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A crossing failed.
+    #[error("crossing {index}: {source}")]
+    Solver {
+        index: u64,
+        #[source]
+        source: VbiError,
+    },
+    /// The shard files do not cover the study.
+    #[error("{0}")]
+    Incomplete(String),
+}
+
+fn io(file: &Path) -> impl FnOnce(std::io::Error) -> StudyError + '_ {
+    move |source| StudyError::Io {
+        file: file.display().to_string(),
+        source,
+    }
+}
+
+/// A study description (TOML, `config/studies/*.toml`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyConfig {
+    /// Vehicle class of the fleet: `bd7`, `sa6` or `sa5`.
+    pub class: VehicleClass,
+    /// Crossings per bridge.
+    pub crossings_per_bridge: u64,
+    /// Stock spans to use, m (default: all 31 of Table 5.11).
+    #[serde(default)]
+    pub spans_m: Vec<f64>,
+    /// ISO 8608 class of every (fresh) road.
+    #[serde(default = "default_road")]
+    pub road_class: RoadClass,
+    /// Base seed.
+    #[serde(default)]
+    pub seed: u64,
+    /// Approach length, m.
+    #[serde(default = "default_approach")]
+    pub approach_m: f64,
+    /// Draw suspension and tyre stiffnesses (Table 5.9).
+    #[serde(default = "default_true")]
+    pub vary_mechanics: bool,
+}
+
+fn default_road() -> RoadClass {
+    RoadClass::A
+}
+fn default_approach() -> f64 {
+    APPROACH_M
+}
+fn default_true() -> bool {
+    true
+}
+
+impl StudyConfig {
+    /// Read and check a study file.
+    pub fn from_file(path: &Path) -> Result<StudyConfig, StudyError> {
+        let text = std::fs::read_to_string(path).map_err(io(path))?;
+        let cfg: StudyConfig = toml::from_str(&text).map_err(|e| StudyError::Config {
+            file: path.display().to_string(),
+            why: e.to_string(),
+        })?;
+        cfg.validate().map_err(|why| StudyError::Config {
+            file: path.display().to_string(),
+            why,
+        })?;
+        Ok(cfg)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let mut errs = Vec::new();
+        if FleetGenerator::new(self.class).is_err() {
+            errs.push(format!(
+                "class: no fleet statistics for {} (bd7, sa6, sa5)",
+                self.class.name()
+            ));
+        }
+        if self.crossings_per_bridge == 0 {
+            errs.push("crossings_per_bridge must be > 0".to_string());
+        }
+        for (i, s) in self.spans_m.iter().enumerate() {
+            if stock::by_span(*s).is_none() {
+                errs.push(format!("spans_m[{i}] = {s}: not a stock span (10–40 m)"));
+            }
+        }
+        if !(self.approach_m.is_finite() && self.approach_m >= 0.0) {
+            errs.push(format!("approach_m must be >= 0, got {}", self.approach_m));
+        }
+        if errs.is_empty() {
+            Ok(())
+        } else {
+            Err(errs.join("; "))
+        }
+    }
+
+    /// The bridges, in order.
+    pub fn bridges(&self) -> Vec<stock::StockBridge> {
+        if self.spans_m.is_empty() {
+            stock::STOCK.to_vec()
+        } else {
+            self.spans_m
+                .iter()
+                .filter_map(|s| stock::by_span(*s).copied())
+                .collect()
+        }
+    }
+
+    /// Total number of crossings.
+    pub fn total(&self) -> u64 {
+        self.crossings_per_bridge * self.bridges().len() as u64
+    }
+}
+
+/// One crossing of the study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// Crossing index (0-based, fixes everything random about it).
+    pub index: u64,
+    /// Span, m.
+    pub span_m: f64,
+    /// FE first natural frequency, Hz.
+    pub fn_hz: f64,
+    /// Vehicle class.
+    pub class: String,
+    /// Gross vehicle mass, t.
+    pub gvm_t: f64,
+    /// Speed, km/h.
+    pub speed_kmh: f64,
+    /// Eq. 1.1.
+    pub daf: f64,
+    /// Maximum total midspan moment, N·m.
+    pub total_moment_nm: f64,
+    /// Static moment at that instant, N·m.
+    pub static_moment_nm: f64,
+    /// Total − static, N·m.
+    pub dynamic_moment_nm: f64,
+    /// Corresponding acceleration, m/s².
+    pub accel_mps2: f64,
+    /// Seed of this crossing.
+    pub seed: u64,
+}
+
+/// CSV header of the rows.
+pub const HEADER: &str = "index,span_m,fn_hz,class,gvm_t,speed_kmh,daf,total_moment_nm,static_moment_nm,dynamic_moment_nm,accel_mps2,seed";
+
+impl Row {
+    fn to_csv(&self) -> String {
+        format!(
+            "{},{:?},{:?},{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{}",
+            self.index,
+            self.span_m,
+            self.fn_hz,
+            self.class,
+            self.gvm_t,
+            self.speed_kmh,
+            self.daf,
+            self.total_moment_nm,
+            self.static_moment_nm,
+            self.dynamic_moment_nm,
+            self.accel_mps2,
+            self.seed
+        )
+    }
+
+    fn from_csv(line: &str) -> Result<Row, String> {
+        let c: Vec<&str> = line.split(',').collect();
+        if c.len() != 12 {
+            return Err(format!("expected 12 columns, got {}", c.len()));
+        }
+        let f = |i: usize| -> Result<f64, String> {
+            c[i].parse::<f64>()
+                .map_err(|_| format!("column {} `{}` is not a number", i + 1, c[i]))
+        };
+        let u = |i: usize| -> Result<u64, String> {
+            c[i].parse::<u64>()
+                .map_err(|_| format!("column {} `{}` is not an integer", i + 1, c[i]))
+        };
+        Ok(Row {
+            index: u(0)?,
+            span_m: f(1)?,
+            fn_hz: f(2)?,
+            class: c[3].to_string(),
+            gvm_t: f(4)?,
+            speed_kmh: f(5)?,
+            daf: f(6)?,
+            total_moment_nm: f(7)?,
+            static_moment_nm: f(8)?,
+            dynamic_moment_nm: f(9)?,
+            accel_mps2: f(10)?,
+            seed: u(11)?,
+        })
+    }
+}
+
+/// Run crossing `index` of the study.
+pub fn crossing(
+    cfg: &StudyConfig,
+    bridges: &[(stock::StockBridge, f64)],
+    index: u64,
+) -> Result<Row, StudyError> {
+    let (b, fn_hz) = &bridges[(index % bridges.len() as u64) as usize];
+    let seed = item_seed(cfg.seed, index);
+    let mut fleet =
+        FleetGenerator::new(cfg.class).map_err(|source| StudyError::Solver { index, source })?;
+    fleet.vary_mechanics = cfg.vary_mechanics;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    // Redraw the rare vehicle the body derivation refuses (deterministically).
+    let mut v = fleet.draw(&mut rng);
+    for _ in 0..100 {
+        if crate::vbi::vehicle::Vehicle::new(&v.spec).is_ok() {
+            break;
+        }
+        v = fleet.draw(&mut rng);
+    }
+    let speed = v.speed_kmh / 3.6;
+    let spec = CrossingSpec {
+        beam: b.beam_spec(),
+        vehicle: v.spec.clone(),
+        speed_mps: speed,
+        road: RoadSpec::iso(cfg.road_class),
+        seed,
+        approach_m: cfg.approach_m,
+        solver: SolverOptions {
+            dt_s: auto_dt_s(b.span_m, speed),
+            ..SolverOptions::default()
+        },
+    };
+    let out = run_crossing(&spec).map_err(|source| StudyError::Solver { index, source })?;
+    let p = out.peak;
+    Ok(Row {
+        index,
+        span_m: b.span_m,
+        fn_hz: *fn_hz,
+        class: cfg.class.name().to_string(),
+        gvm_t: v.spec.gvw_kg() / 1000.0,
+        speed_kmh: v.speed_kmh,
+        daf: p.daf,
+        total_moment_nm: p.total_moment_nm,
+        static_moment_nm: p.static_moment_nm,
+        dynamic_moment_nm: p.total_moment_nm - p.static_moment_nm,
+        accel_mps2: p.accel_mps2,
+        seed,
+    })
+}
+
+/// Which part of the study a worker runs: indices `i` with `i % count == index`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard (0-based).
+    pub index: u64,
+    /// Number of shards.
+    pub count: u64,
+}
+
+impl Shard {
+    /// The whole study.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parse `I/N`.
+    pub fn parse(s: &str) -> Option<Shard> {
+        let (a, b) = s.split_once('/')?;
+        let (index, count) = (a.trim().parse().ok()?, b.trim().parse().ok()?);
+        (count > 0 && index < count).then_some(Shard { index, count })
+    }
+
+    /// File of this shard's rows in `dir`.
+    pub fn file(&self, dir: &Path) -> PathBuf {
+        dir.join(format!("rows-{}-of-{}.csv", self.index, self.count))
+    }
+}
+
+/// Rows already in a shard file. A last line cut by a crash (no newline) is dropped and
+/// will be recomputed; any other bad line is an error naming it.
+pub fn read_rows(path: &Path) -> Result<Vec<Row>, StudyError> {
+    if !path.exists() {
+        return Ok(vec![]);
+    }
+    let text = std::fs::read_to_string(path).map_err(io(path))?;
+    let complete = match text.rfind('\n') {
+        Some(i) => &text[..=i],
+        None => "",
+    };
+    let mut rows = Vec::new();
+    for (i, line) in complete.lines().enumerate() {
+        if i == 0 {
+            if line != HEADER {
+                return Err(StudyError::Corrupt {
+                    file: path.display().to_string(),
+                    line: 1,
+                    why: format!("expected the header `{HEADER}`"),
+                });
+            }
+            continue;
+        }
+        rows.push(Row::from_csv(line).map_err(|why| StudyError::Corrupt {
+            file: path.display().to_string(),
+            line: i + 1,
+            why,
+        })?);
+    }
+    Ok(rows)
+}
+
+/// What a run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Crossings of this shard.
+    pub planned: u64,
+    /// Found already done.
+    pub resumed: u64,
+    /// Computed now.
+    pub computed: u64,
+    /// Wall time of the computation, s.
+    pub wall_s: f64,
+}
+
+/// Run (or resume) a shard of a study into `dir`, calling `progress(done, planned)` after
+/// each batch. Rows are appended in index order batch by batch and flushed, so an
+/// interruption loses at most the batch in flight.
+pub fn run(
+    cfg: &StudyConfig,
+    dir: &Path,
+    shard: Shard,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<RunSummary, StudyError> {
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let file = shard.file(dir);
+    let done = read_rows(&file)?;
+    let done_set: std::collections::HashSet<u64> = done.iter().map(|r| r.index).collect();
+    // Rewrite the file with its complete rows (drops a cut last line).
+    {
+        let mut w = std::io::BufWriter::new(std::fs::File::create(&file).map_err(io(&file))?);
+        writeln!(w, "{HEADER}").map_err(io(&file))?;
+        for r in &done {
+            writeln!(w, "{}", r.to_csv()).map_err(io(&file))?;
+        }
+        w.flush().map_err(io(&file))?;
+    }
+    let bridges: Vec<(stock::StockBridge, f64)> = cfg
+        .bridges()
+        .into_iter()
+        .map(|b| {
+            let f = Beam::new(&b.beam_spec())
+                .map(|m| m.frequencies_hz()[0])
+                .unwrap_or(b.fn_hz);
+            (b, f)
+        })
+        .collect();
+    let todo: Vec<u64> = (0..cfg.total())
+        .filter(|i| i % shard.count == shard.index && !done_set.contains(i))
+        .collect();
+    let planned = (0..cfg.total())
+        .filter(|i| i % shard.count == shard.index)
+        .count() as u64;
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&file)
+        .map_err(io(&file))?;
+    let t0 = std::time::Instant::now();
+    let batch = 4 * rayon::current_num_threads().max(1) * 8;
+    let mut computed = 0u64;
+    progress(done.len() as u64, planned);
+    for chunk in todo.chunks(batch) {
+        let rows: Vec<Result<Row, StudyError>> = chunk
+            .par_iter()
+            .map(|&i| crossing(cfg, &bridges, i))
+            .collect();
+        let mut text = String::new();
+        for r in rows {
+            text.push_str(&r?.to_csv());
+            text.push('\n');
+        }
+        f.write_all(text.as_bytes()).map_err(io(&file))?;
+        f.flush().map_err(io(&file))?;
+        computed += chunk.len() as u64;
+        progress(done.len() as u64 + computed, planned);
+    }
+    Ok(RunSummary {
+        planned,
+        resumed: done.len() as u64,
+        computed,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Merge every shard file of `dir` into `dir/study.csv`, sorted by index; the study must be
+/// complete (every index exactly once).
+pub fn merge(cfg: &StudyConfig, dir: &Path) -> Result<PathBuf, StudyError> {
+    let mut rows = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(io(dir))? {
+        let p = e.map_err(io(dir))?.path();
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        if name.starts_with("rows-") && name.ends_with(".csv") {
+            rows.extend(read_rows(&p)?);
+        }
+    }
+    rows.sort_by_key(|r| r.index);
+    let total = cfg.total();
+    let mut missing = Vec::new();
+    let mut expect = 0u64;
+    for r in &rows {
+        if r.index < expect {
+            return Err(StudyError::Incomplete(format!(
+                "crossing {} appears twice",
+                r.index
+            )));
+        }
+        missing.extend(expect..r.index.min(total));
+        expect = r.index + 1;
+    }
+    missing.extend(expect..total);
+    if !missing.is_empty() {
+        return Err(StudyError::Incomplete(format!(
+            "{} of {total} crossings missing (first: {:?}); run the missing shards",
+            missing.len(),
+            &missing[..missing.len().min(5)]
+        )));
+    }
+    let out = dir.join("study.csv");
+    let mut w = std::io::BufWriter::new(std::fs::File::create(&out).map_err(io(&out))?);
+    writeln!(w, "{HEADER}").map_err(io(&out))?;
+    for r in &rows {
+        writeln!(w, "{}", r.to_csv()).map_err(io(&out))?;
+    }
+    w.flush().map_err(io(&out))?;
+    Ok(out)
+}
+
+/// Read a merged study table.
+pub fn read_study(path: &Path) -> Result<Vec<Row>, StudyError> {
+    let f = std::fs::File::open(path).map_err(io(path))?;
+    let mut rows = Vec::new();
+    for (i, line) in std::io::BufReader::new(f).lines().enumerate() {
+        let line = line.map_err(io(path))?;
+        if i == 0 {
+            continue;
+        }
+        rows.push(Row::from_csv(&line).map_err(|why| StudyError::Corrupt {
+            file: path.display().to_string(),
+            line: i + 1,
+            why,
+        })?);
+    }
+    Ok(rows)
+}

@@ -1,0 +1,135 @@
+//! Population study: resumable and shardable with results identical to an uninterrupted
+//! run; bad configs and corrupt partial results give clear errors.
+
+use std::path::Path;
+use std::process::Command;
+
+fn daf(args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_daf"))
+        .args(args)
+        .output()
+        .expect("run daf");
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn interrupted_and_sharded_studies_equal_an_uninterrupted_run() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = d.path().join("s.toml");
+    std::fs::write(
+        &cfg,
+        "class = \"bd7\"\ncrossings_per_bridge = 2\nspans_m = [12.0, 30.0, 40.0]\nseed = 5\n",
+    )
+    .unwrap();
+    // Uninterrupted.
+    let full = d.path().join("full");
+    let (c, _, e) = daf(&["study", "--config", s(&cfg), "--out", s(&full)]);
+    assert_eq!(c, 0, "{e}");
+    let reference = std::fs::read_to_string(full.join("study.csv")).unwrap();
+    assert_eq!(reference.lines().count(), 1 + 6);
+    // Interrupted: keep the header and two rows plus half of a third, as a kill would.
+    let part = d.path().join("part");
+    std::fs::create_dir_all(&part).unwrap();
+    let lines: Vec<&str> = reference.lines().collect();
+    let cut = format!(
+        "{}\n{}\n{}\n{}",
+        lines[0],
+        lines[1],
+        lines[2],
+        &lines[3][..lines[3].len() / 2]
+    );
+    std::fs::write(part.join("rows-0-of-1.csv"), cut).unwrap();
+    let (c, out, e) = daf(&["study", "--config", s(&cfg), "--out", s(&part)]);
+    assert_eq!(c, 0, "{e}");
+    assert!(out.contains("2 resumed, 4 computed"), "{out}");
+    assert_eq!(
+        std::fs::read_to_string(part.join("study.csv")).unwrap(),
+        reference
+    );
+    // Sharded 3 ways, then merged.
+    let sh = d.path().join("sharded");
+    for i in 0..3 {
+        let (c, _, e) = daf(&[
+            "study",
+            "--config",
+            s(&cfg),
+            "--out",
+            s(&sh),
+            "--shard",
+            &format!("{i}/3"),
+        ]);
+        assert_eq!(c, 0, "{e}");
+    }
+    let (c, _, e) = daf(&["study", "merge", "--config", s(&cfg), s(&sh)]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(
+        std::fs::read_to_string(sh.join("study.csv")).unwrap(),
+        reference
+    );
+    // A missing shard is named at merge.
+    std::fs::remove_file(sh.join("rows-1-of-3.csv")).unwrap();
+    let (c, _, e) = daf(&["study", "merge", "--config", s(&cfg), s(&sh)]);
+    assert_eq!(c, 1);
+    assert!(e.contains("2 of 6 crossings missing"), "{e}");
+}
+
+#[test]
+fn bad_study_configs_and_corrupt_rows_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = d.path().join("bad.toml");
+    std::fs::write(
+        &cfg,
+        "class = \"two-axle\"\ncrossings_per_bridge = 0\nspans_m = [45.0]\n",
+    )
+    .unwrap();
+    let (c, _, e) = daf(&[
+        "study",
+        "--config",
+        s(&cfg),
+        "--out",
+        s(&d.path().join("o")),
+    ]);
+    assert_eq!(c, 2);
+    for k in ["class", "crossings_per_bridge", "spans_m[0]"] {
+        assert!(e.contains(k), "{k} not named: {e}");
+    }
+    std::fs::write(
+        &cfg,
+        "class = \"bd7\"\ncrossings_per_bridge = 1\nspans_m = [20.0]\ncolour = 3\n",
+    )
+    .unwrap();
+    let (c, _, e) = daf(&[
+        "study",
+        "--config",
+        s(&cfg),
+        "--out",
+        s(&d.path().join("o")),
+    ]);
+    assert_eq!(c, 2);
+    assert!(e.contains("colour"), "{e}");
+    // A damaged finished row is refused, naming the line; nothing is overwritten.
+    std::fs::write(
+        &cfg,
+        "class = \"bd7\"\ncrossings_per_bridge = 1\nspans_m = [20.0]\n",
+    )
+    .unwrap();
+    let o = d.path().join("o2");
+    std::fs::create_dir_all(&o).unwrap();
+    let bad = format!("{}\n0,20.0,abc\n", daf::study::HEADER);
+    std::fs::write(o.join("rows-0-of-1.csv"), &bad).unwrap();
+    let (c, _, e) = daf(&["study", "--config", s(&cfg), "--out", s(&o)]);
+    assert_eq!(c, 1);
+    assert!(e.contains("line 2"), "{e}");
+    assert_eq!(
+        std::fs::read_to_string(o.join("rows-0-of-1.csv")).unwrap(),
+        bad
+    );
+}
