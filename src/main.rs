@@ -6,6 +6,13 @@ use daf::cli::{dispatch, Cli, EXIT_OK};
 use tracing_subscriber::EnvFilter;
 
 fn main() {
+    // Like every Unix filter: a closed stdout (`daf fit DIR | head`) ends the process quietly
+    // instead of panicking inside `println!`.
+    #[cfg(unix)]
+    // SAFETY: called first thing, before any thread exists; restores the default disposition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let filter = EnvFilter::try_from_default_env()
         .or_else(|_| EnvFilter::try_new(&cli.log))

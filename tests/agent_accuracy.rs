@@ -261,9 +261,13 @@ fn mems_noise_and_drift_detection_complete_filter_comparison() {
 #[test]
 fn dls_method_over_200_vehicles_beside_the_truth() {
     // The thesis (Section 8.6.1): mean DAF 1.0396 (VBI) vs 1.0350 (DLS), static-moment error
-    // mean 1.7 %, max 11.5 %. Here: 210 BD7 over short, medium and long stock spans.
+    // mean 1.7 %, max 11.5 %. Here: 210 BD7 over short, medium and long stock spans, with
+    // Eq. 8.4 and with the signature refitted to this solver (config/dls/bd7-fitted.toml,
+    // from a 21 700-crossing study; its regeneration command is in the file).
+    let fitted_text = std::fs::read_to_string("config/dls/bd7-fitted.toml").unwrap();
+    let fitted = AgentConfig::from_toml_str(&fitted_text).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let mut all = Vec::new();
+    let mut files = Vec::new();
     for (span, seed) in [
         (15, 1),
         (20, 2),
@@ -273,35 +277,51 @@ fn dls_method_over_200_vehicles_beside_the_truth() {
         (40, 6),
         (28, 7),
     ] {
-        let f = simulate_scenario(
+        files.push(simulate_scenario(
             dir.path(),
             &format!("p{span}"),
             &scenario(span, 30, seed, "none", 100.0, 200.0),
-        );
-        let o = replay_file(&f, AgentConfig::default());
-        for (e, t) in pairs(&o, &format!("{span} m")) {
-            if let Some(d) = e.daf {
-                all.push((
-                    d,
-                    t.daf,
-                    (e.static_moment_nm - t.static_moment_nm) / t.static_moment_nm,
-                ));
+        ));
+    }
+    for (name, cfg) in [("Eq. 8.4", AgentConfig::default()), ("fitted", fitted)] {
+        let mut all = Vec::new();
+        for f in &files {
+            let o = replay_file(f, cfg.clone());
+            for (e, t) in pairs(&o, name) {
+                if let Some(d) = e.daf {
+                    all.push((
+                        d,
+                        t.daf,
+                        (e.static_moment_nm - t.static_moment_nm) / t.static_moment_nm,
+                    ));
+                }
             }
         }
+        let n = all.len();
+        assert!(n >= 200, "{n} vehicles with a DAF");
+        let est = mean(all.iter().map(|p| p.0));
+        let tru = mean(all.iter().map(|p| p.1));
+        let mut errs: Vec<f64> = all.iter().map(|p| p.2.abs() * 100.0).collect();
+        errs.sort_by(f64::total_cmp);
+        eprintln!(
+            "DLS ({name}) over {n} BD7 on 15–40 m: mean DAF {est:.4} (DLS) vs {tru:.4} (truth), {:+.2} %; static-moment error mean {:.2} %, median {:.2} %, 95th pct {:.2} %, max {:.2} % (thesis: 1.0350 vs 1.0396, 1.7 % / 11.5 %)",
+            (est - tru) / tru * 100.0,
+            mean(errs.iter().copied()),
+            errs[n / 2],
+            errs[n * 95 / 100],
+            errs[n - 1]
+        );
+        if name == "fitted" {
+            // Issue 4: with a signature fitted to our own solver the mean is within 0.5 %.
+            assert!(
+                (est - tru).abs() / tru < 0.005,
+                "fitted: mean DAF {est} vs truth {tru}"
+            );
+        } else {
+            assert!(
+                (est - tru).abs() < 0.05,
+                "Eq. 8.4: mean DAF {est} vs truth {tru}"
+            );
+        }
     }
-    let n = all.len();
-    assert!(n >= 200, "{n} vehicles with a DAF");
-    let est = mean(all.iter().map(|p| p.0));
-    let tru = mean(all.iter().map(|p| p.1));
-    let mut errs: Vec<f64> = all.iter().map(|p| p.2.abs() * 100.0).collect();
-    errs.sort_by(f64::total_cmp);
-    eprintln!(
-        "DLS (Eq. 8.4) over {n} BD7 on 15–40 m: mean DAF {est:.4} (DLS) vs {tru:.4} (truth); static-moment error mean {:.2} %, median {:.2} %, 95th pct {:.2} %, max {:.2} % (thesis: 1.0350 vs 1.0396, 1.7 % / 11.5 %)",
-        mean(errs.iter().copied()),
-        errs[n / 2],
-        errs[n * 95 / 100],
-        errs[n - 1]
-    );
-    // Eq. 8.4 was fitted to another solver; the agent must still be in the right range.
-    assert!((est - tru).abs() < 0.05, "mean DAF {est} vs truth {tru}");
 }
