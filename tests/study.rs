@@ -133,3 +133,19 @@ fn bad_study_configs_and_corrupt_rows_are_named() {
         bad
     );
 }
+
+#[test]
+fn validate_runs_the_vransko_check_through_the_agent() {
+    let (c, out, e) = daf(&["validate", "--vehicles", "4", "--seed", "3"]);
+    assert_eq!(c, 0, "{e}");
+    assert!(
+        out.contains("thesis (Eq. 8.4, its solver)") && out.contains("Eq. 8.4 "),
+        "{out}"
+    );
+    // Every simulated vehicle is matched by an event, for each signature row.
+    let rows: Vec<&str> = out
+        .lines()
+        .filter(|l| l.trim_end().ends_with(" 4"))
+        .collect();
+    assert!(rows.len() >= 2, "{out}");
+}

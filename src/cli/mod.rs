@@ -12,6 +12,7 @@ pub mod fit;
 pub mod replay;
 pub mod simulate;
 pub mod study;
+pub mod validate;
 pub mod validate_config;
 
 use clap::{Parser, Subcommand};
@@ -83,6 +84,8 @@ pub enum Command {
     Study(study::Args),
     /// Fit the Dynamic Load Signature to a study (k = 1, 2, 3; CV RMSE, AIC, intervals).
     Fit(fit::Args),
+    /// Section 8.6.1: simulate BD7 on Vransko and check the DLS method against the VBI.
+    Validate(validate::Args),
 }
 
 /// Run the parsed command.
@@ -93,5 +96,6 @@ pub fn dispatch(cli: Cli) -> Result<(), Failure> {
         Command::ValidateConfig(a) => validate_config::run(a),
         Command::Study(a) => study::run(a),
         Command::Fit(a) => fit::run(a),
+        Command::Validate(a) => validate::run(a),
     }
 }
