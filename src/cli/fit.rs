@@ -14,6 +14,10 @@ pub struct Args {
     /// Exponent of fn written to dls.toml (default: the best by CV RMSE).
     #[arg(long)]
     pub exponent: Option<u32>,
+    /// Other studies (e.g. other vehicle classes) to evaluate this signature on, beside
+    /// their own fits and Eq. 8.4.
+    #[arg(long, num_args = 1..)]
+    pub cross: Vec<PathBuf>,
 }
 
 /// Run `daf fit`.
@@ -67,6 +71,29 @@ pub fn run(args: Args) -> Result<(), Failure> {
     println!("per-bridge correlation of dynamic moment and acceleration (Table 8.1):");
     for (s, r, n) in fit::per_bridge_correlation(&rows) {
         println!("  {s:>4} m  r = {r:.2}  ({n} crossings)");
+    }
+    if !args.cross.is_empty() {
+        println!("this signature on other traffic (RMSE / bias of the dynamic moment, kN·m):");
+        println!("  {:<28} {:>18} {:>18} {:>18}", "study", "this fit", "own fit (k = 2)", "Eq. 8.4");
+        let this = chosen.coefficients();
+        let eq84 = crate::signal::DlsCoefficients::EQ_8_4;
+        for d in std::iter::once(&args.dir).chain(args.cross.iter()) {
+            let rows = read_study(&d.join("study.csv")).map_err(Failure::input)?;
+            let own = fit::fit(&rows, 2).ok_or_else(|| {
+                Failure::input(anyhow::anyhow!("{}: cannot fit", d.display()))
+            })?;
+            let show = |c: &crate::signal::DlsCoefficients| {
+                let (rmse, bias) = fit::evaluate(&rows, c);
+                format!("{:8.1} / {:+7.1}", rmse / 1e3, bias / 1e3)
+            };
+            println!(
+                "  {:<28} {:>18} {:>18} {:>18}",
+                d.display(),
+                show(&this),
+                show(&own.coefficients()),
+                show(&eq84)
+            );
+        }
     }
     let out = args.dir.join("dls.toml");
     std::fs::write(&out, chosen.toml_section())

@@ -151,6 +151,17 @@ pub fn fit(rows: &[Row], k: u32) -> Option<Fit> {
     })
 }
 
+/// RMSE and mean error (bias) of a signature's dynamic moment on rows, N·m.
+pub fn evaluate(rows: &[Row], dls: &DlsCoefficients) -> (f64, f64) {
+    let e: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.accel_mps2.is_finite() && r.dynamic_moment_nm.is_finite())
+        .map(|r| dls.dynamic_moment_nm(r.accel_mps2, r.fn_hz) - r.dynamic_moment_nm)
+        .collect();
+    let n = e.len().max(1) as f64;
+    ((e.iter().map(|x| x * x).sum::<f64>() / n).sqrt(), e.iter().sum::<f64>() / n)
+}
+
 /// Pearson correlation of dynamic moment and acceleration per span: (span, r, n).
 pub fn per_bridge_correlation(rows: &[Row]) -> Vec<(f64, f64, usize)> {
     let mut spans: Vec<f64> = rows.iter().map(|r| r.span_m).collect();
