@@ -74,14 +74,16 @@ pub fn run(args: Args) -> Result<(), Failure> {
     }
     if !args.cross.is_empty() {
         println!("this signature on other traffic (RMSE / bias of the dynamic moment, kN·m):");
-        println!("  {:<28} {:>18} {:>18} {:>18}", "study", "this fit", "own fit (k = 2)", "Eq. 8.4");
+        println!(
+            "  {:<28} {:>18} {:>18} {:>18}",
+            "study", "this fit", "own fit (k = 2)", "Eq. 8.4"
+        );
         let this = chosen.coefficients();
         let eq84 = crate::signal::DlsCoefficients::EQ_8_4;
         for d in std::iter::once(&args.dir).chain(args.cross.iter()) {
             let rows = read_study(&d.join("study.csv")).map_err(Failure::input)?;
-            let own = fit::fit(&rows, 2).ok_or_else(|| {
-                Failure::input(anyhow::anyhow!("{}: cannot fit", d.display()))
-            })?;
+            let own = fit::fit(&rows, 2)
+                .ok_or_else(|| Failure::input(anyhow::anyhow!("{}: cannot fit", d.display())))?;
             let show = |c: &crate::signal::DlsCoefficients| {
                 let (rmse, bias) = fit::evaluate(&rows, c);
                 format!("{:8.1} / {:+7.1}", rmse / 1e3, bias / 1e3)

@@ -341,16 +341,7 @@ mod tests {
 
     #[test]
     fn bridge_metadata_round_trips_and_names_bad_keys() {
-        let b = BridgeInfo {
-            id: "b1".into(),
-            span_m: 30.0,
-            ei_nm2: 7.9e10,
-            mass_per_m_kg: 21068.0,
-            fn_hz: 3.39,
-            damping_ratio: 0.03,
-            gauge_c_m: 1.1,
-            dls: Some(DlsCoefficients::EQ_8_4),
-        };
+        let b = test_bridge(Some(DlsCoefficients::EQ_8_4));
         let m = b.to_metadata();
         assert_eq!(BridgeInfo::from_metadata(&m).unwrap(), b);
         let mut bad = m.clone();

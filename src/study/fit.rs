@@ -159,7 +159,10 @@ pub fn evaluate(rows: &[Row], dls: &DlsCoefficients) -> (f64, f64) {
         .map(|r| dls.dynamic_moment_nm(r.accel_mps2, r.fn_hz) - r.dynamic_moment_nm)
         .collect();
     let n = e.len().max(1) as f64;
-    ((e.iter().map(|x| x * x).sum::<f64>() / n).sqrt(), e.iter().sum::<f64>() / n)
+    (
+        (e.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
+        e.iter().sum::<f64>() / n,
+    )
 }
 
 /// Pearson correlation of dynamic moment and acceleration per span: (span, r, n).
