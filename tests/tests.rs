@@ -1,5 +1,6 @@
 //! Integration tests: one binary, a module per purpose.
 
 mod agent_accuracy;
+mod replay_bad_input;
 mod simulate;
 mod vbi_verification;

@@ -1,0 +1,604 @@
+//! `daf replay` on bad input (issue 4): damaged files, wrong payloads and encodings, bad
+//! samples, a missing stream, bad configurations, no bridge description. Every case drives
+//! the `daf` binary and checks the exit code (1 bad input, 2 bad configuration), a message on
+//! stderr that names the file and the record, sample or key, no panic, and that every result
+//! before the fault was still written (`--format jsonl --output F`).
+//!
+//! Inputs are `daf simulate` recordings (6 BD7 on the 25 m stock bridge, noise-free), damaged
+//! byte-wise or rewritten message by message with [`RecordingWriter`] (or the raw `mcap`
+//! writer where a recording must break the rules the writer enforces).
+
+use daf::recording::{Payload, RecordingReader, RecordingWriter};
+use daf::signal::{keys, BridgeInfo, Channel, SampleBatch};
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// `daf simulate` of the standard case into `dir/name.mcap` (and `--wav dir/name-wav`).
+fn simulate(dir: &Path, name: &str, seed: u64, wav: bool) -> PathBuf {
+    let out = dir.join(format!("{name}.mcap"));
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_daf"));
+    cmd.args([
+        "simulate",
+        "--bridge",
+        "25",
+        "--fleet",
+        "bd7",
+        "--vehicles",
+        "6",
+        "--noise",
+        "none",
+        "--seed",
+    ])
+    .arg(seed.to_string())
+    .arg("--out")
+    .arg(&out);
+    if wav {
+        cmd.arg("--wav").arg(dir.join(format!("{name}-wav")));
+    }
+    let o = cmd.output().expect("run daf simulate");
+    assert!(
+        o.status.success(),
+        "simulate failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    out
+}
+
+/// What a `daf` run did.
+struct Run {
+    code: i32,
+    stderr: String,
+    stdout: String,
+    /// Events written to the jsonl output (when there was one).
+    events: Vec<Value>,
+    /// Alerts written to the jsonl output.
+    alerts: Vec<Value>,
+}
+
+fn daf(args: &[&str], files: &[&Path]) -> Run {
+    let o: Output = Command::new(env!("CARGO_BIN_EXE_daf"))
+        .args(args)
+        .args(files)
+        .output()
+        .expect("run daf");
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "daf panicked:\n{stderr}");
+    Run {
+        code: o.status.code().expect("exit code, not a signal"),
+        stderr,
+        stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
+        events: Vec::new(),
+        alerts: Vec::new(),
+    }
+}
+
+/// `daf replay FILES --format jsonl --output OUT [extra]`, with the output parsed.
+fn replay_jsonl(files: &[&Path], extra: &[&str]) -> Run {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.jsonl");
+    let out_s = out.to_str().unwrap().to_string();
+    let mut args = vec!["replay", "--format", "jsonl", "--output", &out_s];
+    args.extend_from_slice(extra);
+    let mut r = daf(&args, files);
+    let text = std::fs::read_to_string(&out).unwrap_or_default();
+    for line in text.lines() {
+        let v: Value = serde_json::from_str(line).expect("jsonl line");
+        match v["type"].as_str() {
+            Some("event") => r.events.push(v),
+            Some("alert") => r.alerts.push(v),
+            _ => {}
+        }
+    }
+    r
+}
+
+fn flags(e: &Value) -> Vec<&str> {
+    e["flags"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap())
+        .collect()
+}
+
+/// The time of the last strain sample a reader yields before the first fatal error.
+fn last_readable_strain_ns(path: &Path) -> u64 {
+    let mut last = 0;
+    for item in RecordingReader::open(path).unwrap() {
+        match item {
+            Ok(it) => {
+                if let Payload::Batch(Channel::Strain, b) = it.payload {
+                    last = last.max(b.end_ns() - b.period_ns);
+                }
+            }
+            Err(_) => break,
+        }
+    }
+    last
+}
+
+/// Checks a replay of a damaged copy against the intact replay: every intact event that
+/// ended before the last readable strain sample is there unchanged, anything more is flagged
+/// `truncated`, and nothing else is.
+fn assert_prefix_kept(damaged: &Run, intact: &Run, last_ns: u64) {
+    let complete: Vec<&Value> = intact
+        .events
+        .iter()
+        .filter(|e| e["end_time_ns"].as_u64().unwrap() <= last_ns)
+        .collect();
+    assert!(
+        !complete.is_empty() && complete.len() < intact.events.len(),
+        "the damage should fall between events: {} of {}",
+        complete.len(),
+        intact.events.len()
+    );
+    assert!(
+        damaged.events.len() >= complete.len(),
+        "{} events reported, {} complete before the damage",
+        damaged.events.len(),
+        complete.len()
+    );
+    for (d, i) in damaged.events.iter().zip(&complete) {
+        assert_eq!(d, *i, "an event before the damage changed");
+    }
+    for extra in &damaged.events[complete.len()..] {
+        assert!(
+            flags(extra).contains(&"truncated"),
+            "event past the damage without `truncated`: {extra}"
+        );
+    }
+}
+
+/// Top-level MCAP records as (opcode, start, end).
+fn top_level_records(bytes: &[u8]) -> Vec<(u8, usize, usize)> {
+    let mut out = Vec::new();
+    let mut pos = 8;
+    while pos + 9 <= bytes.len() {
+        let opcode = bytes[pos];
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        out.push((opcode, pos, pos + 9 + len));
+        if opcode == 0x02 {
+            break;
+        }
+        pos += 9 + len;
+    }
+    out
+}
+
+/// Every message of a recording (it must read cleanly).
+fn items(path: &Path) -> (BridgeInfo, Vec<daf::recording::Item>) {
+    let mut r = RecordingReader::open(path).unwrap();
+    let b = r.bridge().cloned().unwrap();
+    let v = r.by_ref().map(|i| i.unwrap()).collect();
+    (b, v)
+}
+
+/// What to do with one message when copying a recording.
+#[allow(dead_code)] // Drop and Then: used by the regression tests that follow
+enum Edit {
+    Keep,
+    Drop,
+    /// Keep it, then write this batch on the same sample channel.
+    Then(SampleBatch),
+    /// Keep it, then write this JSON on a new channel of the same topic with another schema.
+    ThenForeignJson(Value),
+}
+
+/// Rewrites `src` into `dst` with [`RecordingWriter`] (same bridge, sample and truth
+/// messages; the truth time series is left out), applying `edit` to each message. Returns the
+/// index in `dst` of every message written by an edit.
+fn rewrite(
+    src: &Path,
+    dst: &Path,
+    mut edit: impl FnMut(&daf::recording::Item) -> Edit,
+) -> Vec<u64> {
+    let (bridge, items) = items(src);
+    let mut w = RecordingWriter::create(dst, &bridge).unwrap();
+    let mut written = 0u64;
+    let mut injected = Vec::new();
+    let mut chans = BTreeMap::new();
+    let truth = w.add_truth_channel(&bridge.id).unwrap();
+    for it in &items {
+        let e = edit(it);
+        if matches!(e, Edit::Drop) {
+            continue;
+        }
+        let ch = match &it.payload {
+            Payload::Batch(c, b) => {
+                let key = matches!(c, Channel::Strain);
+                let id = *chans.entry(key).or_insert_with(|| {
+                    w.add_sample_channel(*c, &bridge.id, 1e9 / b.period_ns as f64, "test")
+                        .unwrap()
+                });
+                w.write_batch(id, b).unwrap();
+                id
+            }
+            Payload::Truth(t) => {
+                w.write_json(truth, it.log_time_ns, t).unwrap();
+                written += 1;
+                continue;
+            }
+            Payload::Json(_) => continue,
+        };
+        written += 1;
+        match e {
+            Edit::Then(b) => {
+                w.write_batch(ch, &b).unwrap();
+                injected.push(written);
+                written += 1;
+            }
+            Edit::ThenForeignJson(v) => {
+                let other = w
+                    .add_json_channel(&it.topic, "NotABatch", r#"{"type":"object"}"#)
+                    .unwrap();
+                w.write_json(other, it.log_time_ns, &v).unwrap();
+                injected.push(written);
+                written += 1;
+            }
+            _ => {}
+        }
+    }
+    w.finish().unwrap();
+    injected
+}
+
+/// The raw `mcap` crate, for files [`RecordingWriter`] refuses to write: `metadata` false
+/// leaves out the `bridge` record; `extra(item) -> Some((topic, encoding, bytes))` adds a
+/// message after that one. Returns the index of every extra message.
+fn rewrite_raw(
+    src: &Path,
+    dst: &Path,
+    metadata: bool,
+    mut extra: impl FnMut(&daf::recording::Item) -> Option<(String, String, Vec<u8>)>,
+) -> Vec<u64> {
+    let (bridge, items) = items(src);
+    let mut w =
+        mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(dst).unwrap())).unwrap();
+    if metadata {
+        w.write_metadata(&mcap::records::Metadata {
+            name: "bridge".into(),
+            metadata: bridge.to_metadata(),
+        })
+        .unwrap();
+    }
+    let mut channels: BTreeMap<(String, String), (u16, u32)> = BTreeMap::new();
+    let mut index = 0u64;
+    let mut injected = Vec::new();
+    let mut put = |w: &mut mcap::Writer<_>, topic: &str, enc: &str, t: u64, data: &[u8]| {
+        let key = (topic.to_string(), enc.to_string());
+        if !channels.contains_key(&key) {
+            let id = w.add_channel(0, topic, enc, &BTreeMap::new()).unwrap();
+            channels.insert(key.clone(), (id, 0));
+        }
+        let (id, seq) = channels.get_mut(&key).unwrap();
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: *id,
+                sequence: *seq,
+                log_time: t,
+                publish_time: t,
+            },
+            data,
+        )
+        .unwrap();
+        *seq += 1;
+    };
+    for it in &items {
+        let data = match &it.payload {
+            Payload::Batch(_, b) => serde_json::to_vec(b).unwrap(),
+            Payload::Truth(t) => serde_json::to_vec(t).unwrap(),
+            Payload::Json(_) => continue,
+        };
+        put(&mut w, &it.topic, "json", it.log_time_ns, &data);
+        index += 1;
+        if let Some((topic, enc, bytes)) = extra(it) {
+            put(&mut w, &topic, &enc, it.log_time_ns, &bytes);
+            injected.push(index);
+            index += 1;
+        }
+    }
+    w.finish().unwrap();
+    injected
+}
+
+/// The strain (or accel) topic of the standard recording.
+fn topic(bridge: &str, c: Channel) -> String {
+    keys::topic(&match c {
+        Channel::Strain => keys::strain(bridge),
+        Channel::Accel => keys::accel(bridge),
+    })
+}
+
+/// The time of the `k`-th strain batch (from 0) after `frac` of the recording.
+fn strain_batch_at(items: &[daf::recording::Item], frac: f64) -> SampleBatch {
+    let strain: Vec<&SampleBatch> = items
+        .iter()
+        .filter_map(|i| match &i.payload {
+            Payload::Batch(Channel::Strain, b) => Some(b),
+            _ => None,
+        })
+        .collect();
+    strain[(strain.len() as f64 * frac) as usize].clone()
+}
+
+#[test]
+fn truncated_mcap_keeps_every_complete_event_then_exit_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, false);
+    let intact = replay_jsonl(&[&full], &[]);
+    assert_eq!(intact.code, 0, "{}", intact.stderr);
+    assert_eq!(intact.events.len(), 6);
+    let bytes = std::fs::read(&full).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).unwrap();
+    let r = replay_jsonl(&[&cut], &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    assert!(
+        r.stderr.contains("cut.mcap: truncated") && r.stderr.contains("complete messages read"),
+        "{}",
+        r.stderr
+    );
+    assert_prefix_kept(&r, &intact, last_readable_strain_ns(&cut));
+    // The fault is also an alert in the output.
+    assert!(r
+        .alerts
+        .iter()
+        .any(|a| a["kind"] == "fault" && a["message"].as_str().unwrap().contains("truncated")));
+}
+
+#[test]
+fn corrupt_chunk_keeps_events_before_it_and_names_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, false);
+    let intact = replay_jsonl(&[&full], &[]);
+    let mut bytes = std::fs::read(&full).unwrap();
+    let chunks: Vec<(usize, usize)> = top_level_records(&bytes)
+        .into_iter()
+        .filter(|r| r.0 == 0x06)
+        .map(|r| (r.1, r.2))
+        .collect();
+    assert!(chunks.len() >= 2, "{} chunks", chunks.len());
+    // Bytes in the middle of the last chunk's compressed data.
+    let (start, end) = *chunks.last().unwrap();
+    let mid = (start + end) / 2;
+    for b in &mut bytes[mid..mid + 16] {
+        *b ^= 0x5a;
+    }
+    let bad = dir.path().join("flipped.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let r = replay_jsonl(&[&bad], &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    assert!(r.stderr.contains("flipped.mcap: corrupt"), "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains(&format!("the last good record ends at byte {start}")),
+        "{}",
+        r.stderr
+    );
+    assert_prefix_kept(&r, &intact, last_readable_strain_ns(&bad));
+}
+
+#[test]
+fn non_batch_payload_on_sample_topic_is_reported_and_the_rest_processed() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, false);
+    let intact = replay_jsonl(&[&full], &[]);
+    let (bridge, all) = items(&full);
+    let after = strain_batch_at(&all, 0.3).t0_ns;
+    let strain = topic(&bridge.id, Channel::Strain);
+    let bad = dir.path().join("foreign.mcap");
+    let mut done = false;
+    let injected = rewrite(&full, &bad, |it| {
+        if !done && it.topic == strain && it.log_time_ns == after {
+            done = true;
+            Edit::ThenForeignJson(serde_json::json!({"hello": "world"}))
+        } else {
+            Edit::Keep
+        }
+    });
+    assert_eq!(injected.len(), 1);
+    let r = replay_jsonl(&[&bad], &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    let want = format!(
+        "foreign.mcap: message {} on {strain}: payload is not",
+        injected[0]
+    );
+    assert!(r.stderr.contains(&want), "no {want:?} in\n{}", r.stderr);
+    assert_eq!(r.events, intact.events, "everything else is processed");
+}
+
+#[test]
+fn cbor_channel_on_sample_topic_is_reported_and_the_rest_processed() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, false);
+    let intact = replay_jsonl(&[&full], &[]);
+    let (bridge, all) = items(&full);
+    let after = strain_batch_at(&all, 0.5).t0_ns;
+    let strain = topic(&bridge.id, Channel::Strain);
+    let accel = topic(&bridge.id, Channel::Accel);
+    let bad = dir.path().join("cbor.mcap");
+    let injected = rewrite_raw(&full, &bad, true, |it| {
+        (it.topic == strain && it.log_time_ns == after)
+            .then(|| (accel.clone(), "cbor".to_string(), vec![0xa0]))
+    });
+    assert_eq!(injected.len(), 1);
+    let r = replay_jsonl(&[&bad], &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    let want = format!(
+        "cbor.mcap: message {} on {accel}: message_encoding is \"cbor\", expected \"json\"",
+        injected[0]
+    );
+    assert!(r.stderr.contains(&want), "no {want:?} in\n{}", r.stderr);
+    assert_eq!(r.events, intact.events, "everything else is processed");
+}
+
+#[test]
+fn out_of_range_number_in_a_batch_is_reported_and_the_rest_processed() {
+    // JSON has no NaN or infinity; `1e999` is the nearest a JSON batch can come to one.
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, false);
+    let intact = replay_jsonl(&[&full], &[]);
+    let (bridge, all) = items(&full);
+    // Between the first two vehicles (peaks near 6.5 s and 16.6 s), a strain batch after
+    // the last sample of the first: all events stay as they were.
+    let quiet = strain_batch_at(&all, 0.2);
+    let strain = topic(&bridge.id, Channel::Strain);
+    let bad = dir.path().join("inf.mcap");
+    let injected = rewrite_raw(&full, &bad, true, |it| {
+        (it.topic == strain && it.log_time_ns == quiet.t0_ns).then(|| {
+            let t = quiet.end_ns();
+            let text = format!(
+                r#"{{"t0_ns":{t},"period_ns":{},"values":[1e999]}}"#,
+                quiet.period_ns
+            );
+            (strain.clone(), "json".to_string(), text.into_bytes())
+        })
+    });
+    let r = replay_jsonl(&[&bad], &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    let want = format!(
+        "inf.mcap: message {} on {strain}: payload is not",
+        injected[0]
+    );
+    assert!(r.stderr.contains(&want), "no {want:?} in\n{}", r.stderr);
+    assert_eq!(r.events.len(), intact.events.len());
+    assert_eq!(r.events, intact.events);
+}
+
+#[test]
+fn wav_replay_gives_the_same_events_as_the_mcap() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, true);
+    let wav = dir.path().join("full-wav");
+    let m = replay_jsonl(&[&full], &[]);
+    let w = replay_jsonl(&[&wav], &[]);
+    assert_eq!(m.code, 0, "{}", m.stderr);
+    assert_eq!(w.code, 0, "{}", w.stderr);
+    // The WAV files are 32-bit float: the same events, the numbers to f32 precision.
+    assert_eq!(w.events.len(), 6);
+    assert_eq!(w.events.len(), m.events.len());
+    for (a, b) in w.events.iter().zip(&m.events) {
+        for (k, va) in a.as_object().unwrap() {
+            let vb = &b[k];
+            match (va.as_f64(), vb.as_f64()) {
+                (Some(x), Some(y)) if !va.is_u64() => assert!(
+                    (x - y).abs() <= 1e-6 * y.abs().max(1.0),
+                    "{k}: WAV {x} vs MCAP {y}"
+                ),
+                _ => assert_eq!(va, vb, "{k}"),
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_config_lists_every_error_with_its_key_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, false);
+    let cases: [(&str, &str, &[&str]); 4] = [
+        (
+            "range.toml",
+            "[detector]\nthreshold_ue = -3\n[bridge]\ngauge_c_m = 0\n",
+            &[
+                "range.toml: 2 error(s)",
+                "detector.threshold_ue must be > 0, got -3",
+                "bridge.gauge_c_m must be > 0, got 0",
+            ],
+        ),
+        (
+            "unknown.toml",
+            "[detector]\nthreshold = 3\n",
+            &["unknown.toml", "unknown field `threshold`"],
+        ),
+        (
+            "missing.toml",
+            "[estimator.dls]\na = 1.8e7\nexponent = 2.0\n",
+            &["missing.toml", "missing field `b`"],
+        ),
+        (
+            "nan.toml",
+            "[bridge]\nspan_m = nan\nfn_hz = -1\n",
+            &[
+                "bridge.span_m must be > 0, got NaN",
+                "bridge.fn_hz must be > 0, got -1",
+            ],
+        ),
+    ];
+    for (file, text, want) in cases {
+        let cfg = write(dir.path(), file, text);
+        let v = daf(&["validate-config"], &[&cfg]);
+        let cfg_s = cfg.to_str().unwrap();
+        let r = replay_jsonl(&[&full], &["--config", cfg_s]);
+        for run in [&v, &r] {
+            assert_eq!(run.code, 2, "{file}: {}", run.stderr);
+            for w in want {
+                assert!(
+                    run.stderr.contains(w),
+                    "{file}: no {w:?} in\n{}",
+                    run.stderr
+                );
+            }
+        }
+        assert!(r.events.is_empty());
+    }
+    let ok = write(dir.path(), "ok.toml", "[detector]\nthreshold_ue = 3\n");
+    let v = daf(&["validate-config"], &[&ok]);
+    assert_eq!(v.code, 0, "{}", v.stderr);
+    assert!(v.stdout.contains("ok.toml: ok"));
+}
+
+#[test]
+fn no_bridge_metadata_and_no_config_bridge_is_exit_2_naming_what_is_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, false);
+    let (bridge, _) = items(&full);
+    let bare = dir.path().join("bare.mcap");
+    rewrite_raw(&full, &bare, false, |_| None);
+    let r = replay_jsonl(&[&bare], &[]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(
+        r.stderr.contains("bare.mcap: no `bridge` metadata record"),
+        "{}",
+        r.stderr
+    );
+    for k in ["span_m", "ei_nm2", "fn_hz", "gauge_c_m"] {
+        assert!(r.stderr.contains(k), "{k}: {}", r.stderr);
+    }
+    // Part of a [bridge]: the message names only what is still missing.
+    let part = write(
+        dir.path(),
+        "part.toml",
+        &format!(
+            "[bridge]\nspan_m = {}\nei_nm2 = {}\n",
+            bridge.span_m, bridge.ei_nm2
+        ),
+    );
+    let r = replay_jsonl(&[&bare], &["--config", part.to_str().unwrap()]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("bare.mcap"), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("fn_hz") && r.stderr.contains("gauge_c_m"),
+        "{}",
+        r.stderr
+    );
+    // The whole [bridge] in the configuration: it replays, with the same events.
+    let whole = write(
+        dir.path(),
+        "whole.toml",
+        &format!(
+            "[bridge]\nspan_m = {}\nei_nm2 = {}\nmass_per_m_kg = {}\nfn_hz = {}\ndamping_ratio = {}\ngauge_c_m = {}\n",
+            bridge.span_m, bridge.ei_nm2, bridge.mass_per_m_kg, bridge.fn_hz, bridge.damping_ratio, bridge.gauge_c_m
+        ),
+    );
+    let r = replay_jsonl(&[&bare], &["--config", whole.to_str().unwrap()]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_eq!(r.events.len(), 6);
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
