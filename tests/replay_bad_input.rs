@@ -176,7 +176,7 @@ fn items(path: &Path) -> (BridgeInfo, Vec<daf::recording::Item>) {
 }
 
 /// What to do with one message when copying a recording.
-#[allow(dead_code)] // Drop and Then: used by the regression tests that follow
+#[allow(dead_code)] // Drop: used by the regression tests that follow
 enum Edit {
     Keep,
     Drop,
@@ -601,4 +601,60 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
     p
+}
+
+#[test]
+fn rejected_samples_fault_names_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, false);
+    let intact = replay_jsonl(&[&full], &[]);
+    let (_, all) = items(&full);
+    let strain: Vec<SampleBatch> = all
+        .iter()
+        .filter_map(|i| match &i.payload {
+            Payload::Batch(Channel::Strain, b) => Some(b.clone()),
+            _ => None,
+        })
+        .collect();
+    let accel: Vec<SampleBatch> = all
+        .iter()
+        .filter_map(|i| match &i.payload {
+            Payload::Batch(Channel::Accel, b) => Some(b.clone()),
+            _ => None,
+        })
+        .collect();
+    // Strain: batch k written again right after itself (duplicated timestamps), and batch
+    // k - 1 again after batch k + 1 (backwards). Accel: one batch duplicated.
+    let k = strain.len() / 5;
+    let ka = accel.len() / 3;
+    let expect_strain = (strain[k].values.len() + strain[k - 1].values.len()) as u64;
+    let expect_accel = accel[ka].values.len() as u64;
+    let bad = dir.path().join("backwards.mcap");
+    rewrite(&full, &bad, |it| match &it.payload {
+        Payload::Batch(Channel::Strain, b) if *b == strain[k] => Edit::Then(b.clone()),
+        Payload::Batch(Channel::Strain, b) if *b == strain[k + 1] => {
+            Edit::Then(strain[k - 1].clone())
+        }
+        Payload::Batch(Channel::Accel, b) if *b == accel[ka] => Edit::Then(b.clone()),
+        _ => Edit::Keep,
+    });
+    let r = replay_jsonl(&[&bad], &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    let counts = format!(
+        "backwards.mcap: {} samples rejected (strain {expect_strain}, accel {expect_accel})",
+        expect_strain + expect_accel
+    );
+    assert!(r.stderr.contains(&counts), "no {counts:?} in\n{}", r.stderr);
+    assert!(
+        r.stderr.contains("is not after the previous one"),
+        "{}",
+        r.stderr
+    );
+    assert!(
+        r.stderr
+            .contains(&format!("{} rejected", expect_strain + expect_accel)),
+        "summary: {}",
+        r.stderr
+    );
+    assert_eq!(r.events, intact.events, "rejected samples change nothing");
 }

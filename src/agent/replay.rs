@@ -236,6 +236,7 @@ pub fn replay(
                 }
             };
         }
+        let rejected_before = pipeline.counters();
         while let Some(item) = source.next_item() {
             match item {
                 Ok(Item::Batch(ch, b)) => {
@@ -259,29 +260,31 @@ pub fn replay(
                 }
             }
         }
+        // Rejected samples are reported per file, so the message can name it.
+        let now = pipeline.counters();
+        let strain = now.strain_rejected.total() - rejected_before.strain_rejected.total();
+        let accel = now.accel_rejected.total() - rejected_before.accel_rejected.total();
+        if strain + accel > 0 {
+            let latest = pipeline
+                .recent_rejections()
+                .last()
+                .map(|e| e.to_string())
+                .unwrap_or_default();
+            fault(
+                format!(
+                    "{}: {} samples rejected (strain {strain}, accel {accel}); latest: {latest}",
+                    path.display(),
+                    strain + accel
+                ),
+                last_ns,
+                &mut out,
+                sinks,
+            )?;
+        }
     }
     let ev = pipeline.finish();
     emit(ev, &mut out, sinks)?;
-    let counters = pipeline.counters();
-    let rejected = counters.strain_rejected.total() + counters.accel_rejected.total();
-    if rejected > 0 {
-        let detail: Vec<String> = pipeline
-            .recent_rejections()
-            .map(|e| e.to_string())
-            .collect();
-        fault(
-            format!(
-                "{rejected} samples rejected (strain {}, accel {}); latest: {}",
-                counters.strain_rejected.total(),
-                counters.accel_rejected.total(),
-                detail.last().cloned().unwrap_or_default()
-            ),
-            last_ns,
-            &mut out,
-            sinks,
-        )?;
-    }
-    out.counters = Some(counters);
+    out.counters = Some(pipeline.counters());
     Ok(out)
 }
 
