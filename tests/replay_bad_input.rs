@@ -176,7 +176,6 @@ fn items(path: &Path) -> (BridgeInfo, Vec<daf::recording::Item>) {
 }
 
 /// What to do with one message when copying a recording.
-#[allow(dead_code)] // Drop: used by the regression tests that follow
 enum Edit {
     Keep,
     Drop,
@@ -657,4 +656,29 @@ fn rejected_samples_fault_names_the_file() {
         r.stderr
     );
     assert_eq!(r.events, intact.events, "rejected samples change nothing");
+}
+
+#[test]
+fn missing_accel_stream_is_a_fault_and_events_have_no_daf() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, false);
+    let bad = dir.path().join("strain-only.mcap");
+    rewrite(&full, &bad, |it| match &it.payload {
+        Payload::Batch(Channel::Accel, _) => Edit::Drop,
+        _ => Edit::Keep,
+    });
+    let r = replay_jsonl(&[&bad], &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    assert_eq!(r.events.len(), 6);
+    for e in &r.events {
+        assert!(flags(e).contains(&"accel_unavailable"), "{e}");
+        assert!(e["daf"].is_null(), "{e}");
+    }
+    assert!(
+        r.stderr
+            .contains("strain-only.mcap: no acceleration samples")
+            && r.stderr.contains("acceleration stream is missing"),
+        "{}",
+        r.stderr
+    );
 }

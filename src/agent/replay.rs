@@ -4,13 +4,14 @@
 //!
 //! Bad input loses nothing: a message that cannot be decoded becomes a fault alert and the
 //! replay goes on; a damaged file (truncated, corrupt chunk) ends that file, every event
-//! complete before the damage is still emitted, and the damage is reported.
+//! complete before the damage is still emitted, and the damage is reported. Each file's
+//! rejected samples, and a stream that delivered no sample at all, are faults naming the file.
 
 use super::config::{AgentConfig, ConfigError};
 use super::pipeline::{Counters, Pipeline, PipelineError};
 use super::sink::{Sink, SinkError};
 use crate::recording::{wav::WavReader, Payload, RecordingError, RecordingReader};
-use crate::signal::{Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, Truth};
+use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, Truth};
 use std::path::{Path, PathBuf};
 
 /// Errors that stop a replay before it starts.
@@ -236,7 +237,8 @@ pub fn replay(
                 }
             };
         }
-        let rejected_before = pipeline.counters();
+        let before = pipeline.counters();
+        let mut damaged = false;
         while let Some(item) = source.next_item() {
             match item {
                 Ok(Item::Batch(ch, b)) => {
@@ -255,15 +257,39 @@ pub fn replay(
                     let fatal = is_fatal(&e);
                     fault(e.to_string(), last_ns, &mut out, sinks)?;
                     if fatal {
+                        damaged = true;
                         break;
                     }
                 }
             }
         }
-        // Rejected samples are reported per file, so the message can name it.
         let now = pipeline.counters();
-        let strain = now.strain_rejected.total() - rejected_before.strain_rejected.total();
-        let accel = now.accel_rejected.total() - rejected_before.accel_rejected.total();
+        // A stream that never delivered a sample (a damaged file ends early: that is said).
+        if !damaged {
+            let got_strain = now.strain_samples_in > before.strain_samples_in;
+            let got_accel = now.accel_samples_in > before.accel_samples_in;
+            let (strain_key, accel_key) = (keys::strain(&bridge.id), keys::accel(&bridge.id));
+            let missing = match (got_strain, got_accel) {
+                (true, true) => None,
+                (true, false) => Some(format!(
+                    "no acceleration samples ({accel_key}): the acceleration stream is missing, \
+                     events are reported without a DAF (flag accel_unavailable)"
+                )),
+                (false, true) => Some(format!(
+                    "no strain samples ({strain_key}): the strain stream is missing, no vehicle \
+                     can be detected"
+                )),
+                (false, false) => Some(format!(
+                    "no strain ({strain_key}) and no acceleration ({accel_key}) samples"
+                )),
+            };
+            if let Some(m) = missing {
+                fault(format!("{}: {m}", path.display()), last_ns, &mut out, sinks)?;
+            }
+        }
+        // Rejected samples are reported per file, so the message can name it.
+        let strain = now.strain_rejected.total() - before.strain_rejected.total();
+        let accel = now.accel_rejected.total() - before.accel_rejected.total();
         if strain + accel > 0 {
             let latest = pipeline
                 .recent_rejections()
