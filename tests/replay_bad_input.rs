@@ -682,3 +682,44 @@ fn missing_accel_stream_is_a_fault_and_events_have_no_daf() {
         r.stderr
     );
 }
+
+/// Overwrites sample `k` of a 32-bit float WAV file.
+fn poke_wav(wav: &Path, k: usize, v: f32) {
+    let mut bytes = std::fs::read(wav).unwrap();
+    let data = bytes.windows(4).position(|w| w == b"data").unwrap() + 8;
+    bytes[data + 4 * k..data + 4 * k + 4].copy_from_slice(&v.to_le_bytes());
+    std::fs::write(wav, bytes).unwrap();
+}
+
+#[test]
+fn non_finite_wav_samples_do_not_end_the_channel() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, true);
+    let wav = dir.path().join("full-wav");
+    let intact = replay_jsonl(&[&wav], &[]);
+    // At 12 s (strain 100 Hz, accel 200 Hz).
+    poke_wav(&wav.join("strain.wav"), 1200, f32::NAN);
+    poke_wav(&wav.join("strain.wav"), 1201, f32::INFINITY);
+    poke_wav(&wav.join("accel.wav"), 2400, f32::NEG_INFINITY);
+    let r = replay_jsonl(&[&wav], &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains("full-wav: 3 samples rejected (strain 2, accel 1)"),
+        "{}",
+        r.stderr
+    );
+    assert!(r.stderr.contains("is not finite"), "{}", r.stderr);
+    // The bad samples fall in the second vehicle's event (10.1-19.4 s), which says so
+    // (`gap`); everything before and after is as it was.
+    assert_eq!(r.events.len(), intact.events.len());
+    for (k, (a, b)) in r.events.iter().zip(&intact.events).enumerate() {
+        if k == 1 {
+            assert_eq!(a["event_id"], b["event_id"]);
+            assert!(flags(a).contains(&"gap"), "{a}");
+        } else {
+            assert_eq!(a, b, "event {k}: the rest is processed");
+        }
+    }
+    let _ = full;
+}

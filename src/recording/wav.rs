@@ -295,7 +295,9 @@ impl WavExport {
 
 /// Reads a WAV + sidecar back as [`SampleBatch`]es of at most `batch_len` samples (the last
 /// may be shorter); an iterator of `Result<SampleBatch, RecordingError>` that stops after the
-/// first error.
+/// first error. Samples are yielded as stored, NaN and infinities included (a foreign file may
+/// hold them; [`WavWriter`] never writes them): they are single bad samples, not a reason to
+/// lose the rest of the file.
 pub struct WavReader {
     wav: PathBuf,
     sidecar: WavSidecar,
@@ -448,13 +450,8 @@ impl WavReader {
                 action: "reading samples",
                 source,
             })?;
-            if !v.is_finite() {
-                return Err(RecordingError::NonFiniteSample {
-                    file: self.wav.clone(),
-                    sample: self.next,
-                    value: v,
-                });
-            }
+            // Non-finite samples are passed on: the consumer rejects and counts them one by
+            // one (the agent's pipeline does), and the rest of the file is still read.
             values.push(f64::from(v));
             self.next += 1;
         }
@@ -593,6 +590,32 @@ mod tests {
                 .count(),
             4
         );
+    }
+
+    #[test]
+    fn non_finite_samples_are_read_as_they_are_and_the_rest_too() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut w = WavWriter::create(dir.path(), Channel::Strain, &bridge()).unwrap();
+        w.write_batch(&batch(0, 10)).unwrap();
+        w.finish().unwrap();
+        // A foreign writer put NaN and -inf in: patch samples 3 and 4 of the data chunk.
+        let wav = dir.path().join("strain.wav");
+        let mut bytes = std::fs::read(&wav).unwrap();
+        let data = bytes.windows(4).position(|w| w == b"data").unwrap() + 8;
+        bytes[data + 12..data + 16].copy_from_slice(&f32::NAN.to_le_bytes());
+        bytes[data + 16..data + 20].copy_from_slice(&f32::NEG_INFINITY.to_le_bytes());
+        std::fs::write(&wav, bytes).unwrap();
+        let got: Vec<SampleBatch> = WavReader::open(&wav, 4)
+            .unwrap()
+            .map(|b| b.unwrap())
+            .collect();
+        let values: Vec<f64> = got.iter().flat_map(|b| b.values.clone()).collect();
+        assert_eq!(values.len(), 10);
+        assert!(values[3].is_nan() && values[4] == f64::NEG_INFINITY);
+        let want = batch(0, 10).values;
+        for i in (0..10).filter(|i| ![3, 4].contains(i)) {
+            assert_eq!(values[i], want[i]);
+        }
     }
 
     #[test]
