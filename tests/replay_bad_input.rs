@@ -565,23 +565,6 @@ fn no_bridge_metadata_and_no_config_bridge_is_exit_2_naming_what_is_missing() {
     for k in ["span_m", "ei_nm2", "fn_hz", "gauge_c_m"] {
         assert!(r.stderr.contains(k), "{k}: {}", r.stderr);
     }
-    // Part of a [bridge]: the message names only what is still missing.
-    let part = write(
-        dir.path(),
-        "part.toml",
-        &format!(
-            "[bridge]\nspan_m = {}\nei_nm2 = {}\n",
-            bridge.span_m, bridge.ei_nm2
-        ),
-    );
-    let r = replay_jsonl(&[&bare], &["--config", part.to_str().unwrap()]);
-    assert_eq!(r.code, 2, "{}", r.stderr);
-    assert!(r.stderr.contains("bare.mcap"), "{}", r.stderr);
-    assert!(
-        r.stderr.contains("fn_hz") && r.stderr.contains("gauge_c_m"),
-        "{}",
-        r.stderr
-    );
     // The whole [bridge] in the configuration: it replays, with the same events.
     let whole = write(
         dir.path(),
@@ -722,4 +705,32 @@ fn non_finite_wav_samples_do_not_end_the_channel() {
         }
     }
     let _ = full;
+}
+
+#[test]
+fn no_bridge_message_names_only_the_missing_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, false);
+    let (bridge, _) = items(&full);
+    let bare = dir.path().join("bare.mcap");
+    rewrite_raw(&full, &bare, false, |_| None);
+    // Part of a [bridge]: the message names only what is still missing.
+    let part = write(
+        dir.path(),
+        "part.toml",
+        &format!(
+            "[bridge]\nspan_m = {}\nei_nm2 = {}\n",
+            bridge.span_m, bridge.ei_nm2
+        ),
+    );
+    let r = replay_jsonl(&[&bare], &["--config", part.to_str().unwrap()]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("bare.mcap"), "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains("[bridge] section does not give fn_hz, gauge_c_m"),
+        "{}",
+        r.stderr
+    );
+    assert!(!r.stderr.contains("span_m"), "{}", r.stderr);
 }

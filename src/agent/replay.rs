@@ -21,8 +21,12 @@ pub enum ReplayError {
     #[error(transparent)]
     Open(#[from] RecordingError),
     /// No bridge description: neither the recording nor the configuration has one.
-    #[error("{file}: no `bridge` metadata record, and the configuration's [bridge] section does not give span_m, ei_nm2, fn_hz and gauge_c_m")]
-    NoBridge { file: String },
+    #[error("{file}: no `bridge` metadata record, and the configuration's [bridge] section does not give {}", .missing.join(", "))]
+    NoBridge {
+        file: String,
+        /// The `[bridge]` keys the configuration would have to give.
+        missing: Vec<&'static str>,
+    },
     /// The configuration and the recording's bridge do not make a valid setup.
     #[error("configuration:\n  {}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("\n  "))]
     Config(Vec<ConfigError>),
@@ -161,9 +165,21 @@ pub fn replay(
         dls: None,
     });
     let bridge = cfg.resolve_bridge(&base).map_err(|errs| {
-        if base.id == "unknown" {
+        let o = &cfg.bridge;
+        let missing: Vec<&'static str> = [
+            ("span_m", o.span_m),
+            ("ei_nm2", o.ei_nm2),
+            ("fn_hz", o.fn_hz),
+            ("gauge_c_m", o.gauge_c_m),
+        ]
+        .into_iter()
+        .filter(|(_, v)| v.is_none())
+        .map(|(k, _)| k)
+        .collect();
+        if base.id == "unknown" && !missing.is_empty() {
             ReplayError::NoBridge {
                 file: first.display().to_string(),
+                missing,
             }
         } else {
             ReplayError::Config(errs)
