@@ -10,7 +10,7 @@
 use super::config::{AgentConfig, ConfigError};
 use super::pipeline::{Counters, Pipeline, PipelineError};
 use super::sink::{Sink, SinkError};
-use crate::recording::{wav::WavReader, Payload, RecordingError, RecordingReader};
+use crate::recording::{wav::WavReader, Payload, ReaderOptions, RecordingError, RecordingReader};
 use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, Truth};
 use std::path::{Path, PathBuf};
 
@@ -86,7 +86,12 @@ fn open(path: &Path) -> Result<(Source, Option<BridgeInfo>), RecordingError> {
             bridge,
         ))
     } else {
-        let r = RecordingReader::open(path)?;
+        // Replay uses only samples and truth: other topics are not decoded.
+        let options = ReaderOptions {
+            decode_other: false,
+            ..ReaderOptions::default()
+        };
+        let r = RecordingReader::open_with_options(path, options)?;
         let b = r.bridge().cloned();
         Ok((Source::Mcap(r), b))
     }

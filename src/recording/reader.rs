@@ -6,7 +6,7 @@
 //! Every message in file order as an [`Item`]: sample batches of **any** bridge id
 //! (`bridge/*/midspan/strain|accel`) as [`Payload::Batch`], truth records
 //! (`sim/*/truth/crossings`) as [`Payload::Truth`], and any other JSON message as
-//! [`Payload::Json`]. Messages on other topics with a non-JSON `message_encoding` (foreign
+//! [`Payload::Json`] (unless [`ReaderOptions::decode_other`] is off). Messages on other topics with a non-JSON `message_encoding` (foreign
 //! files) are skipped and counted ([`RecordingReader::skipped`]); their index is still used,
 //! so `Item::index` is the message's position among all messages of the file.
 //!
@@ -76,12 +76,19 @@ pub struct ReaderOptions {
     /// Largest record or (decompressed) chunk accepted, bytes; larger ones are reported as
     /// corrupt instead of being allocated (a damaged length field could claim anything).
     pub max_record_bytes: usize,
+    /// Decode JSON messages on other topics (not sample batches, not truth records) into
+    /// [`Payload::Json`]. `false` passes them over unread (they are not yielded, and their
+    /// JSON is not checked; their index is still used): a replay needs only the sample and
+    /// truth topics, and decoding a recording's truth series (one message per sample) into
+    /// `serde_json::Value`s costs more than the samples themselves.
+    pub decode_other: bool,
 }
 
 impl Default for ReaderOptions {
     fn default() -> Self {
         ReaderOptions {
             max_record_bytes: 256 * 1024 * 1024,
+            decode_other: true,
         }
     }
 }
@@ -114,6 +121,8 @@ struct State {
     ours: bool,
     /// Next expected sequence number per channel (our files only).
     sequences: HashMap<u16, u32>,
+    /// [`ReaderOptions::decode_other`].
+    decode_other: bool,
 }
 
 /// Streaming reader of one recording; an iterator of `Result<Item, RecordingError>`.
@@ -188,6 +197,7 @@ impl RecordingReader {
                 ends_with_magic,
                 ours: false,
                 sequences: HashMap::new(),
+                decode_other: options.decode_other,
             },
             pending: None,
             done: false,
@@ -417,6 +427,9 @@ impl State {
                 found: ch.encoding.clone(),
             });
         }
+        if ch.kind == TopicKind::Other && !self.decode_other {
+            return Ok(None);
+        }
         let payload_err = |expected: &'static str, reason: String| RecordingError::Payload {
             file: self.path.clone(),
             index,
@@ -611,6 +624,26 @@ mod tests {
             }
             p => panic!("{p:?}"),
         }
+    }
+
+    #[test]
+    fn decode_other_false_passes_other_topics_over_keeping_indexes() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("demo.mcap");
+        let n = write_demo(&path);
+        let (all, _) = read_all(&path);
+        let options = ReaderOptions {
+            decode_other: false,
+            ..ReaderOptions::default()
+        };
+        let items: Vec<Item> = RecordingReader::open_with_options(&path, options)
+            .unwrap()
+            .map(|i| i.unwrap())
+            .collect();
+        // The truth sample and the event (the last two messages) are not yielded.
+        assert_eq!(items.len() as u64, n - 2);
+        assert_eq!(items[..], all[..items.len()]);
+        assert!(items.iter().all(|i| !matches!(i.payload, Payload::Json(_))));
     }
 
     #[test]
