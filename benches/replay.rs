@@ -7,13 +7,17 @@
 //! - `decode_all_topics`: the same with the default options (every JSON message decoded);
 //! - `pipeline`: [`daf::agent::replay::replay`] with the default configuration and no sinks.
 //!
+//! The same three on `sensors_only`, a copy of that recording with only the strain and
+//! acceleration messages (what a deployed logger records: no simulator truth series, which
+//! is one JSON message per strain sample and most of the file).
+//!
 //! Throughput is in sensor samples (strain + acceleration) per second. Run:
 //! `cargo bench --bench replay`.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use daf::agent::config::AgentConfig;
 use daf::agent::replay::replay;
-use daf::recording::{Payload, ReaderOptions, RecordingReader};
+use daf::recording::{Payload, ReaderOptions, RecordingReader, RecordingWriter};
 use daf::simulate::{Outputs, Overrides, Scenario};
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
@@ -52,6 +56,26 @@ fn generate(dir: &Path) -> PathBuf {
     path
 }
 
+/// `src` without anything but the sensor batches.
+fn sensors_only(src: &Path, dst: &Path) {
+    let mut r = RecordingReader::open(src).expect("open");
+    let bridge = r.bridge().cloned().expect("bridge");
+    let mut w = RecordingWriter::create(dst, &bridge).expect("create");
+    let mut ids = std::collections::BTreeMap::new();
+    for item in r.by_ref() {
+        if let Payload::Batch(c, b) = item.expect("message").payload {
+            let id = *ids
+                .entry(c == daf::signal::Channel::Strain)
+                .or_insert_with(|| {
+                    w.add_sample_channel(c, &bridge.id, 1e9 / b.period_ns as f64, "bench")
+                        .expect("channel")
+                });
+            w.write_batch(id, &b).expect("batch");
+        }
+    }
+    w.finish().expect("finish");
+}
+
 /// Sum of every sensor sample, and their number.
 fn decode(path: &Path, decode_other: bool) -> (f64, u64) {
     let mut sum = 0.0;
@@ -79,23 +103,33 @@ fn replay_bench(c: &mut Criterion) {
         path.display(),
         bytes as f64 / 1e6
     );
-    let mut g = c.benchmark_group("replay_10mb");
-    g.sample_size(10);
-    g.throughput(Throughput::Elements(samples));
-    g.bench_function("decode_only", |b| {
-        b.iter(|| black_box(decode(black_box(&path), false)))
-    });
-    g.bench_function("decode_all_topics", |b| {
-        b.iter(|| black_box(decode(black_box(&path), true)))
-    });
-    let inputs = vec![path.clone()];
-    g.bench_function("pipeline", |b| {
-        b.iter(|| {
-            let o = replay(black_box(&inputs), AgentConfig::default(), &mut []).expect("replay");
-            black_box(o.events.len())
-        })
-    });
-    g.finish();
+    let sensors = dir.path().join("sensors.mcap");
+    sensors_only(&path, &sensors);
+    for (group, file) in [
+        ("replay_10mb", &path),
+        ("replay_10mb_sensors_only", &sensors),
+    ] {
+        let bytes = std::fs::metadata(file).expect("size").len();
+        eprintln!("{group}: {:.1} MB", bytes as f64 / 1e6);
+        let mut g = c.benchmark_group(group);
+        g.sample_size(10);
+        g.throughput(Throughput::Elements(samples));
+        g.bench_function("decode_only", |b| {
+            b.iter(|| black_box(decode(black_box(file), false)))
+        });
+        g.bench_function("decode_all_topics", |b| {
+            b.iter(|| black_box(decode(black_box(file), true)))
+        });
+        let inputs = vec![file.clone()];
+        g.bench_function("pipeline", |b| {
+            b.iter(|| {
+                let o =
+                    replay(black_box(&inputs), AgentConfig::default(), &mut []).expect("replay");
+                black_box(o.events.len())
+            })
+        });
+        g.finish();
+    }
 }
 
 criterion_group!(benches, replay_bench);
