@@ -734,3 +734,55 @@ fn no_bridge_message_names_only_the_missing_keys() {
     );
     assert!(!r.stderr.contains("span_m"), "{}", r.stderr);
 }
+
+/// Events in a results MCAP written by `daf replay --results`.
+fn results_events(path: &Path) -> usize {
+    RecordingReader::open(path)
+        .unwrap()
+        .map(|i| i.unwrap())
+        .filter(|i| i.topic.ends_with("/daf/events"))
+        .count()
+}
+
+#[test]
+fn results_file_takes_the_bridge_from_wav_sidecar_or_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, true);
+    let wav = dir.path().join("full-wav");
+    let res = dir.path().join("wav-results.mcap");
+    let r = replay_jsonl(&[&wav], &["--results", res.to_str().unwrap()]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_eq!(results_events(&res), 6);
+    // No metadata in the recording, the whole bridge in the configuration.
+    let (b, _) = items(&full);
+    let bare = dir.path().join("bare.mcap");
+    rewrite_raw(&full, &bare, false, |_| None);
+    let whole = write(
+        dir.path(),
+        "whole.toml",
+        &format!(
+            "[bridge]\nspan_m = {}\nei_nm2 = {}\nmass_per_m_kg = {}\nfn_hz = {}\n\
+             damping_ratio = {}\ngauge_c_m = {}\n",
+            b.span_m, b.ei_nm2, b.mass_per_m_kg, b.fn_hz, b.damping_ratio, b.gauge_c_m
+        ),
+    );
+    let res = dir.path().join("bare-results.mcap");
+    let args = [
+        "--config",
+        whole.to_str().unwrap(),
+        "--results",
+        res.to_str().unwrap(),
+    ];
+    let r = replay_jsonl(&[&bare], &args);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_eq!(results_events(&res), 6);
+    // Neither: a configuration error (exit 2), as without --results.
+    let res = dir.path().join("none.mcap");
+    let r = replay_jsonl(&[&bare], &["--results", res.to_str().unwrap()]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(
+        r.stderr.contains("bare.mcap: no `bridge` metadata record"),
+        "{}",
+        r.stderr
+    );
+}

@@ -148,17 +148,21 @@ fn is_fatal(e: &RecordingError) -> bool {
     )
 }
 
-/// Replay `inputs` through one pipeline into `sinks`.
-pub fn replay(
-    inputs: &[PathBuf],
-    cfg: AgentConfig,
-    sinks: &mut [Box<dyn Sink>],
-) -> Result<ReplayOutcome, ReplayError> {
+/// The bridge a replay of `inputs` with `cfg` computes its results for: the first input's
+/// (MCAP `bridge` metadata, or the WAV sidecar) with the configuration's `[bridge]`
+/// overrides, or the `[bridge]` section alone when the input has none. Errors as
+/// [`replay`] would give them before reading any message.
+pub fn resolve_bridge(inputs: &[PathBuf], cfg: &AgentConfig) -> Result<BridgeInfo, ReplayError> {
+    start(inputs, cfg).map(|(_, b)| b)
+}
+
+/// Opens the first input and resolves the bridge.
+fn start(inputs: &[PathBuf], cfg: &AgentConfig) -> Result<(Source, BridgeInfo), ReplayError> {
     let first = inputs.first().ok_or(ReplayError::NoInput)?;
     if let Err(errs) = cfg.validate() {
         return Err(ReplayError::Config(errs));
     }
-    let (mut source, meta) = open(first)?;
+    let (source, meta) = open(first)?;
     let base = meta.unwrap_or_else(|| BridgeInfo {
         id: "unknown".into(),
         span_m: f64::NAN,
@@ -190,6 +194,16 @@ pub fn replay(
             ReplayError::Config(errs)
         }
     })?;
+    Ok((source, bridge))
+}
+
+/// Replay `inputs` through one pipeline into `sinks`.
+pub fn replay(
+    inputs: &[PathBuf],
+    cfg: AgentConfig,
+    sinks: &mut [Box<dyn Sink>],
+) -> Result<ReplayOutcome, ReplayError> {
+    let (mut source, bridge) = start(inputs, &cfg)?;
     let mut pipeline = Pipeline::new(cfg, bridge.clone())?;
     let threshold = pipeline.alert_threshold_daf();
     let mut out = ReplayOutcome {

@@ -3,7 +3,7 @@
 
 use super::Failure;
 use crate::agent::config::AgentConfig;
-use crate::agent::replay::{match_truth, replay, ReplayError, ReplayOutcome};
+use crate::agent::replay::{match_truth, replay, resolve_bridge, ReplayError, ReplayOutcome};
 use crate::agent::sink::{JsonlSink, McapSink, Sink, TableSink};
 use anyhow::Context;
 use std::io::Write;
@@ -67,6 +67,17 @@ pub fn load_config(path: Option<&Path>) -> Result<AgentConfig, Failure> {
     Ok(cfg)
 }
 
+/// The exit code of a replay that could not run or finish.
+fn failure(e: ReplayError) -> Failure {
+    match e {
+        e @ (ReplayError::Config(_) | ReplayError::NoBridge { .. } | ReplayError::NoInput) => {
+            Failure::config(e)
+        }
+        e @ ReplayError::Sink(_) => Failure::internal(e),
+        e => Failure::input(e),
+    }
+}
+
 /// Run `daf replay`.
 pub fn run(args: Args) -> Result<(), Failure> {
     let cfg = load_config(args.config.as_deref())?;
@@ -84,16 +95,8 @@ pub fn run(args: Args) -> Result<(), Failure> {
         Format::Jsonl => sinks.push(Box::new(JsonlSink::new(out))),
     }
     if let Some(p) = &args.results {
-        let bridge = crate::recording::RecordingReader::open(&args.files[0])
-            .ok()
-            .and_then(|r| r.bridge().cloned())
-            .map(|b| cfg.resolve_bridge(&b).unwrap_or(b))
-            .ok_or_else(|| {
-                Failure::input(anyhow::anyhow!(
-                    "{}: no bridge metadata to describe the results file",
-                    args.files[0].display()
-                ))
-            })?;
+        // The bridge the results are computed for (WAV sidecar, MCAP metadata or config).
+        let bridge = resolve_bridge(&args.files, &cfg).map_err(failure)?;
         sinks.push(Box::new(
             McapSink::create(p, &bridge)
                 .with_context(|| format!("{}: cannot create results file", p.display()))
@@ -107,14 +110,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
             finish_err.get_or_insert(e);
         }
     }
-    let outcome = match res {
-        Ok(o) => o,
-        Err(e @ (ReplayError::Config(_) | ReplayError::NoBridge { .. } | ReplayError::NoInput)) => {
-            return Err(Failure::config(e))
-        }
-        Err(e @ ReplayError::Sink(_)) => return Err(Failure::internal(e)),
-        Err(e) => return Err(Failure::input(e)),
-    };
+    let outcome = res.map_err(failure)?;
     if let Some(e) = finish_err {
         return Err(Failure::input(anyhow::anyhow!("writing results: {e}")));
     }
