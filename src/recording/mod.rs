@@ -278,6 +278,17 @@ pub enum RecordingError {
         #[source]
         source: hound::Error,
     },
+    /// A WAV sample that cannot be read (the file ends before its header says, or I/O).
+    #[error("{}: cannot read sample {sample} of the {total} the header announces: {source}", file.display())]
+    WavRead {
+        file: PathBuf,
+        /// Index of the sample that could not be read (samples before it were yielded).
+        sample: u64,
+        /// Samples the WAV header announces.
+        total: u64,
+        #[source]
+        source: hound::Error,
+    },
     /// A batch that does not continue the WAV file where the previous one ended.
     #[error(
         "{}: batch is not contiguous: expected t0_ns {expected_t0_ns} and period_ns {expected_period_ns}, \

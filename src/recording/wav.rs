@@ -307,6 +307,8 @@ pub struct WavReader {
     next: u64,
     total: u64,
     done: bool,
+    /// An error met after some samples of a batch: yielded after that batch.
+    failed: Option<RecordingError>,
 }
 
 impl std::fmt::Debug for WavReader {
@@ -407,6 +409,7 @@ impl WavReader {
             next: 0,
             total,
             done: false,
+            failed: None,
         })
     }
 
@@ -445,11 +448,23 @@ impl WavReader {
                 .min(self.total.saturating_sub(first) as usize),
         );
         for s in self.samples.by_ref().take(self.batch_len) {
-            let v = s.map_err(|source| RecordingError::Wav {
-                file: self.wav.clone(),
-                action: "reading samples",
-                source,
-            })?;
+            let v = match s {
+                Ok(v) => v,
+                Err(source) => {
+                    let e = RecordingError::WavRead {
+                        file: self.wav.clone(),
+                        sample: self.next,
+                        total: self.total,
+                        source,
+                    };
+                    if values.is_empty() {
+                        return Err(e);
+                    }
+                    // The samples read before the damage are yielded first.
+                    self.failed = Some(e);
+                    break;
+                }
+            };
             // Non-finite samples are passed on: the consumer rejects and counts them one by
             // one (the agent's pipeline does), and the rest of the file is still read.
             values.push(f64::from(v));
@@ -472,6 +487,10 @@ impl Iterator for WavReader {
     fn next(&mut self) -> Option<Self::Item> {
         if self.done {
             return None;
+        }
+        if let Some(e) = self.failed.take() {
+            self.done = true;
+            return Some(Err(e));
         }
         match self.batch() {
             Ok(Some(b)) => Some(Ok(b)),
@@ -619,6 +638,41 @@ mod tests {
     }
 
     #[test]
+    fn truncated_wav_yields_every_sample_before_the_cut_then_names_the_sample() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut w = WavWriter::create(dir.path(), Channel::Strain, &bridge()).unwrap();
+        w.write_batch(&batch(0, 10)).unwrap();
+        w.finish().unwrap();
+        let wav = dir.path().join("strain.wav");
+        let bytes = std::fs::read(&wav).unwrap();
+        // Cut in the middle of sample 7.
+        std::fs::write(&wav, &bytes[..bytes.len() - 4 * 3 - 2]).unwrap();
+        let got: Vec<_> = WavReader::open(&wav, 4).unwrap().collect();
+        assert_eq!(got.len(), 3, "{got:?}");
+        let values: Vec<f64> = got[..2]
+            .iter()
+            .flat_map(|b| b.as_ref().unwrap().values.clone())
+            .collect();
+        assert_eq!(values, batch(0, 10).values[..6]);
+        let e = got[2].as_ref().unwrap_err();
+        assert!(
+            matches!(
+                e,
+                RecordingError::WavRead {
+                    sample: 6,
+                    total: 10,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(
+            e.to_string().contains("strain.wav: cannot read sample 6"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn rates_a_header_cannot_carry_are_refused() {
         let dir = tempfile::tempdir().unwrap();
         let mut w = WavWriter::create(dir.path(), Channel::Accel, &bridge()).unwrap();
@@ -724,8 +778,18 @@ mod tests {
         std::fs::write(&wav, &bytes[..bytes.len() - 42]).unwrap();
         let results: Vec<_> = WavReader::open(&wav, 30).unwrap().collect();
         assert!(results[0].is_ok() && results[1].is_ok());
+        // 42 bytes short: the last 10 samples and half of sample 89; 0..89 are all yielded.
+        let n: usize = results
+            .iter()
+            .filter_map(|r| r.as_ref().ok())
+            .map(|b| b.values.len())
+            .sum();
+        assert_eq!(n, 89);
         assert!(
-            matches!(results.last(), Some(Err(RecordingError::Wav { .. }))),
+            matches!(
+                results.last(),
+                Some(Err(RecordingError::WavRead { sample: 89, .. }))
+            ),
             "{results:?}"
         );
     }
