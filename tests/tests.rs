@@ -1,6 +1,7 @@
 //! Integration tests: one binary, a module per purpose.
 
 mod agent_accuracy;
+mod replay_bad_input;
 mod simulate;
 mod study;
 mod vbi_verification;

@@ -4,13 +4,14 @@
 //!
 //! Bad input loses nothing: a message that cannot be decoded becomes a fault alert and the
 //! replay goes on; a damaged file (truncated, corrupt chunk) ends that file, every event
-//! complete before the damage is still emitted, and the damage is reported.
+//! complete before the damage is still emitted, and the damage is reported. Each file's
+//! rejected samples, and a stream that delivered no sample at all, are faults naming the file.
 
 use super::config::{AgentConfig, ConfigError};
 use super::pipeline::{Counters, Pipeline, PipelineError};
 use super::sink::{Sink, SinkError};
-use crate::recording::{wav::WavReader, Payload, RecordingError, RecordingReader};
-use crate::signal::{Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, Truth};
+use crate::recording::{wav::WavReader, Payload, ReaderOptions, RecordingError, RecordingReader};
+use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, Truth};
 use std::path::{Path, PathBuf};
 
 /// Errors that stop a replay before it starts.
@@ -20,8 +21,12 @@ pub enum ReplayError {
     #[error(transparent)]
     Open(#[from] RecordingError),
     /// No bridge description: neither the recording nor the configuration has one.
-    #[error("{file}: no `bridge` metadata record, and the configuration's [bridge] section does not give span_m, ei_nm2, fn_hz and gauge_c_m")]
-    NoBridge { file: String },
+    #[error("{file}: no `bridge` metadata record, and the configuration's [bridge] section does not give {}", .missing.join(", "))]
+    NoBridge {
+        file: String,
+        /// The `[bridge]` keys the configuration would have to give.
+        missing: Vec<&'static str>,
+    },
     /// The configuration and the recording's bridge do not make a valid setup.
     #[error("configuration:\n  {}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("\n  "))]
     Config(Vec<ConfigError>),
@@ -81,7 +86,12 @@ fn open(path: &Path) -> Result<(Source, Option<BridgeInfo>), RecordingError> {
             bridge,
         ))
     } else {
-        let r = RecordingReader::open(path)?;
+        // Replay uses only samples and truth: other topics are not decoded.
+        let options = ReaderOptions {
+            decode_other: false,
+            ..ReaderOptions::default()
+        };
+        let r = RecordingReader::open_with_options(path, options)?;
         let b = r.bridge().cloned();
         Ok((Source::Mcap(r), b))
     }
@@ -138,17 +148,21 @@ fn is_fatal(e: &RecordingError) -> bool {
     )
 }
 
-/// Replay `inputs` through one pipeline into `sinks`.
-pub fn replay(
-    inputs: &[PathBuf],
-    cfg: AgentConfig,
-    sinks: &mut [Box<dyn Sink>],
-) -> Result<ReplayOutcome, ReplayError> {
+/// The bridge a replay of `inputs` with `cfg` computes its results for: the first input's
+/// (MCAP `bridge` metadata, or the WAV sidecar) with the configuration's `[bridge]`
+/// overrides, or the `[bridge]` section alone when the input has none. Errors as
+/// [`replay`] would give them before reading any message.
+pub fn resolve_bridge(inputs: &[PathBuf], cfg: &AgentConfig) -> Result<BridgeInfo, ReplayError> {
+    start(inputs, cfg).map(|(_, b)| b)
+}
+
+/// Opens the first input and resolves the bridge.
+fn start(inputs: &[PathBuf], cfg: &AgentConfig) -> Result<(Source, BridgeInfo), ReplayError> {
     let first = inputs.first().ok_or(ReplayError::NoInput)?;
     if let Err(errs) = cfg.validate() {
         return Err(ReplayError::Config(errs));
     }
-    let (mut source, meta) = open(first)?;
+    let (source, meta) = open(first)?;
     let base = meta.unwrap_or_else(|| BridgeInfo {
         id: "unknown".into(),
         span_m: f64::NAN,
@@ -160,14 +174,36 @@ pub fn replay(
         dls: None,
     });
     let bridge = cfg.resolve_bridge(&base).map_err(|errs| {
-        if base.id == "unknown" {
+        let o = &cfg.bridge;
+        let missing: Vec<&'static str> = [
+            ("span_m", o.span_m),
+            ("ei_nm2", o.ei_nm2),
+            ("fn_hz", o.fn_hz),
+            ("gauge_c_m", o.gauge_c_m),
+        ]
+        .into_iter()
+        .filter(|(_, v)| v.is_none())
+        .map(|(k, _)| k)
+        .collect();
+        if base.id == "unknown" && !missing.is_empty() {
             ReplayError::NoBridge {
                 file: first.display().to_string(),
+                missing,
             }
         } else {
             ReplayError::Config(errs)
         }
     })?;
+    Ok((source, bridge))
+}
+
+/// Replay `inputs` through one pipeline into `sinks`.
+pub fn replay(
+    inputs: &[PathBuf],
+    cfg: AgentConfig,
+    sinks: &mut [Box<dyn Sink>],
+) -> Result<ReplayOutcome, ReplayError> {
+    let (mut source, bridge) = start(inputs, &cfg)?;
     let mut pipeline = Pipeline::new(cfg, bridge.clone())?;
     let threshold = pipeline.alert_threshold_daf();
     let mut out = ReplayOutcome {
@@ -236,6 +272,8 @@ pub fn replay(
                 }
             };
         }
+        let before = pipeline.counters();
+        let mut damaged = false;
         while let Some(item) = source.next_item() {
             match item {
                 Ok(Item::Batch(ch, b)) => {
@@ -254,34 +292,60 @@ pub fn replay(
                     let fatal = is_fatal(&e);
                     fault(e.to_string(), last_ns, &mut out, sinks)?;
                     if fatal {
+                        damaged = true;
                         break;
                     }
                 }
             }
         }
+        let now = pipeline.counters();
+        // A stream that never delivered a sample (a damaged file ends early: that is said).
+        if !damaged {
+            let got_strain = now.strain_samples_in > before.strain_samples_in;
+            let got_accel = now.accel_samples_in > before.accel_samples_in;
+            let (strain_key, accel_key) = (keys::strain(&bridge.id), keys::accel(&bridge.id));
+            let missing = match (got_strain, got_accel) {
+                (true, true) => None,
+                (true, false) => Some(format!(
+                    "no acceleration samples ({accel_key}): the acceleration stream is missing, \
+                     events are reported without a DAF (flag accel_unavailable)"
+                )),
+                (false, true) => Some(format!(
+                    "no strain samples ({strain_key}): the strain stream is missing, no vehicle \
+                     can be detected"
+                )),
+                (false, false) => Some(format!(
+                    "no strain ({strain_key}) and no acceleration ({accel_key}) samples"
+                )),
+            };
+            if let Some(m) = missing {
+                fault(format!("{}: {m}", path.display()), last_ns, &mut out, sinks)?;
+            }
+        }
+        // Rejected samples are reported per file, so the message can name it.
+        let strain = now.strain_rejected.total() - before.strain_rejected.total();
+        let accel = now.accel_rejected.total() - before.accel_rejected.total();
+        if strain + accel > 0 {
+            let latest = pipeline
+                .recent_rejections()
+                .last()
+                .map(|e| e.to_string())
+                .unwrap_or_default();
+            fault(
+                format!(
+                    "{}: {} samples rejected (strain {strain}, accel {accel}); latest: {latest}",
+                    path.display(),
+                    strain + accel
+                ),
+                last_ns,
+                &mut out,
+                sinks,
+            )?;
+        }
     }
     let ev = pipeline.finish();
     emit(ev, &mut out, sinks)?;
-    let counters = pipeline.counters();
-    let rejected = counters.strain_rejected.total() + counters.accel_rejected.total();
-    if rejected > 0 {
-        let detail: Vec<String> = pipeline
-            .recent_rejections()
-            .map(|e| e.to_string())
-            .collect();
-        fault(
-            format!(
-                "{rejected} samples rejected (strain {}, accel {}); latest: {}",
-                counters.strain_rejected.total(),
-                counters.accel_rejected.total(),
-                detail.last().cloned().unwrap_or_default()
-            ),
-            last_ns,
-            &mut out,
-            sinks,
-        )?;
-    }
-    out.counters = Some(counters);
+    out.counters = Some(pipeline.counters());
     Ok(out)
 }
 
