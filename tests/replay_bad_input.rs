@@ -143,10 +143,22 @@ fn assert_prefix_kept(damaged: &Run, intact: &Run, last_ns: u64) {
     for (d, i) in damaged.events.iter().zip(&complete) {
         assert_eq!(d, *i, "an event before the damage changed");
     }
+    // Past the damage: an event still open (`truncated`), or one that had ended and was
+    // only collecting its post-trigger samples (the detector closes it unflagged, with the
+    // same peak).
     for extra in &damaged.events[complete.len()..] {
+        let id = extra["event_id"].as_u64().unwrap() as usize;
+        let ended = extra["end_time_ns"].as_u64().unwrap() <= last_ns
+            && intact.events.get(id - 1).is_some_and(|i| {
+                i["peak_time_ns"]
+                    .as_u64()
+                    .unwrap()
+                    .abs_diff(extra["peak_time_ns"].as_u64().unwrap())
+                    < 1_000_000
+            });
         assert!(
-            flags(extra).contains(&"truncated"),
-            "event past the damage without `truncated`: {extra}"
+            flags(extra).contains(&"truncated") || ended,
+            "event past the damage neither `truncated` nor ended: {extra}"
         );
     }
 }
@@ -785,4 +797,27 @@ fn results_file_takes_the_bridge_from_wav_sidecar_or_config() {
         "{}",
         r.stderr
     );
+}
+
+#[test]
+fn truncated_wav_keeps_every_complete_event_and_names_the_sample() {
+    let dir = tempfile::tempdir().unwrap();
+    simulate(dir.path(), "full", 7, true);
+    let wav = dir.path().join("full-wav");
+    let intact = replay_jsonl(&[&wav], &[]);
+    let strain = wav.join("strain.wav");
+    let bytes = std::fs::read(&strain).unwrap();
+    let data = bytes.windows(4).position(|w| w == b"data").unwrap() + 8;
+    let cut = bytes.len() * 6 / 10;
+    std::fs::write(&strain, &bytes[..cut]).unwrap();
+    // The last complete strain sample (100 Hz from the sidecar's start).
+    let sidecar: Value =
+        serde_json::from_slice(&std::fs::read(wav.join("strain.json")).unwrap()).unwrap();
+    let complete = ((cut - data) / 4) as u64;
+    let last_ns = sidecar["start_time_ns"].as_u64().unwrap() + (complete - 1) * 10_000_000;
+    let r = replay_jsonl(&[&wav], &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    let want = format!("strain.wav: cannot read sample {complete} of the");
+    assert!(r.stderr.contains(&want), "no {want:?} in\n{}", r.stderr);
+    assert_prefix_kept(&r, &intact, last_ns);
 }
