@@ -821,3 +821,30 @@ fn truncated_wav_keeps_every_complete_event_and_names_the_sample() {
     assert!(r.stderr.contains(&want), "no {want:?} in\n{}", r.stderr);
     assert_prefix_kept(&r, &intact, last_ns);
 }
+
+#[test]
+fn wav_dir_without_accel_replays_strain_and_reports_the_missing_stream() {
+    let dir = tempfile::tempdir().unwrap();
+    simulate(dir.path(), "full", 7, true);
+    let wav = dir.path().join("full-wav");
+    std::fs::remove_file(wav.join("accel.wav")).unwrap();
+    std::fs::remove_file(wav.join("accel.json")).unwrap();
+    let r = replay_jsonl(&[&wav], &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    assert_eq!(r.events.len(), 6);
+    for e in &r.events {
+        assert!(flags(e).contains(&"accel_unavailable"), "{e}");
+        assert!(e["daf"].is_null(), "{e}");
+    }
+    assert!(
+        r.stderr.contains("full-wav: no acceleration samples"),
+        "{}",
+        r.stderr
+    );
+    // Half a channel (the WAV without its sidecar) is still an error naming the file.
+    std::fs::write(wav.join("accel.wav"), b"RIFF").unwrap();
+    let r = replay_jsonl(&[&wav], &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    assert!(r.stderr.contains("accel.json is missing"), "{}", r.stderr);
+    assert!(r.events.is_empty());
+}

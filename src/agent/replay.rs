@@ -60,9 +60,11 @@ pub struct ReplayOutcome {
 
 enum Source {
     Mcap(RecordingReader),
+    /// A channel whose WAV file and sidecar are both absent is `None` (a missing stream,
+    /// reported as such once the other is read).
     Wav {
-        strain: std::iter::Peekable<WavReader>,
-        accel: std::iter::Peekable<WavReader>,
+        strain: Option<std::iter::Peekable<WavReader>>,
+        accel: Option<std::iter::Peekable<WavReader>>,
     },
 }
 
@@ -72,16 +74,33 @@ enum Item {
     Skip,
 }
 
-/// A WAV input is given as the directory holding `strain.wav`/`accel.wav` and sidecars.
+/// A WAV input is given as the directory holding `strain.wav`/`accel.wav` and sidecars; one
+/// of the two channels may be absent (both its files).
 fn open(path: &Path) -> Result<(Source, Option<BridgeInfo>), RecordingError> {
     if path.is_dir() {
-        let strain = WavReader::open_channel(path, Channel::Strain, 1000)?;
-        let accel = WavReader::open_channel(path, Channel::Accel, 1000)?;
-        let bridge = Some(strain.sidecar().bridge.clone());
+        let channel = |c: Channel| -> Result<Option<WavReader>, RecordingError> {
+            let wav = crate::recording::wav::wav_path(path, c);
+            let absent = !wav.exists() && !crate::recording::wav::sidecar_path(&wav).exists();
+            match WavReader::open_channel(path, c, 1000) {
+                Err(_) if absent => Ok(None),
+                r => r.map(Some),
+            }
+        };
+        let accel = channel(Channel::Accel)?;
+        let strain = match channel(Channel::Strain)? {
+            Some(s) => Some(s),
+            // Neither channel: the strain channel's error says what is missing.
+            None if accel.is_none() => Some(WavReader::open_channel(path, Channel::Strain, 1000)?),
+            None => None,
+        };
+        let bridge = strain
+            .as_ref()
+            .or(accel.as_ref())
+            .map(|r| r.sidecar().bridge.clone());
         Ok((
             Source::Wav {
-                strain: strain.peekable(),
-                accel: accel.peekable(),
+                strain: strain.map(Iterator::peekable),
+                accel: accel.map(Iterator::peekable),
             },
             bridge,
         ))
@@ -109,16 +128,16 @@ impl Source {
             }),
             Source::Wav { strain, accel } => {
                 // Merge the two channels by batch start time.
-                let ts = match strain.peek() {
+                let start = |r: &mut Option<std::iter::Peekable<WavReader>>| match r
+                    .as_mut()
+                    .and_then(|r| r.peek())
+                {
                     Some(Ok(b)) => Some(b.t0_ns),
                     Some(Err(_)) => Some(0),
                     None => None,
                 };
-                let ta = match accel.peek() {
-                    Some(Ok(b)) => Some(b.t0_ns),
-                    Some(Err(_)) => Some(0),
-                    None => None,
-                };
+                let ts = start(strain);
+                let ta = start(accel);
                 let pick_strain = match (ts, ta) {
                     (None, None) => return None,
                     (Some(_), None) => true,
@@ -127,10 +146,12 @@ impl Source {
                 };
                 if pick_strain {
                     strain
+                        .as_mut()?
                         .next()
                         .map(|r| r.map(|b| Item::Batch(Channel::Strain, b)))
                 } else {
                     accel
+                        .as_mut()?
                         .next()
                         .map(|r| r.map(|b| Item::Batch(Channel::Accel, b)))
                 }
