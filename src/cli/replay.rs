@@ -133,9 +133,17 @@ pub fn summary(o: &ReplayOutcome) -> String {
     let mut s = String::new();
     let n = o.events.len();
     let dafs: Vec<f64> = o.events.iter().filter_map(|e| e.daf).collect();
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    // "—" for the mean of nothing (an empty f64 sum is -0.0).
+    let mean_to = |v: &[f64], digits: usize| {
+        if v.is_empty() {
+            "—".to_string()
+        } else {
+            format!("{:.digits$}", v.iter().sum::<f64>() / v.len() as f64)
+        }
+    };
+    let mean = |v: &[f64]| mean_to(v, 4);
     s.push_str(&format!(
-        "\n{n} vehicle events, {} with a DAF (mean {:.4}), {} alerts",
+        "\n{n} vehicle events, {} with a DAF (mean {}), {} alerts",
         dafs.len(),
         mean(&dafs),
         o.alerts
@@ -165,14 +173,31 @@ pub fn summary(o: &ReplayOutcome) -> String {
         let err: Vec<f64> = pairs.iter().map(|p| p.2.abs() * 100.0).collect();
         let max_err = err.iter().cloned().fold(0.0, f64::max);
         s.push_str(&format!(
-            "truth: {} vehicles in the recording, {} matched; mean DAF {:.4} (DLS) vs {:.4} (truth); static-moment error mean {:.2} %, max {:.2} %\n",
+            "truth: {} vehicles in the recording, {} matched; mean DAF {} (DLS) vs {} (truth); static-moment error mean {} %, max {:.2} %\n",
             o.truth.len(),
             pairs.len(),
             mean(&est),
             mean(&tru),
-            mean(&err),
+            mean_to(&err, 2),
             max_err
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::pipeline::Counters;
+
+    #[test]
+    fn summary_without_any_daf_prints_no_negative_zero_mean() {
+        let o = ReplayOutcome {
+            counters: Some(Counters::default()),
+            ..ReplayOutcome::default()
+        };
+        let s = summary(&o);
+        assert!(s.contains("0 with a DAF (mean —)"), "{s}");
+        assert!(!s.contains("-0.0"), "{s}");
+    }
 }
