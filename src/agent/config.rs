@@ -29,6 +29,8 @@ pub struct AgentConfig {
     pub alert: AlertRule,
     /// Event numbering and waiting for acceleration.
     pub pipeline: PipelineConfig,
+    /// The live edge of `daf run`: Zenoh session, keys and intake queue (unused by replay).
+    pub zenoh: ZenohConfig,
 }
 
 /// Values that replace the recording's `bridge` metadata when set.
@@ -322,6 +324,78 @@ impl Default for PipelineConfig {
     }
 }
 
+/// Default Zenoh listen endpoint of `daf run`: loopback only. Listening on other interfaces
+/// (`tcp/0.0.0.0:7447`) must be configured explicitly.
+pub const DEFAULT_ZENOH_LISTEN: &str = "tcp/127.0.0.1:7447";
+/// Default capacity of the live intake queue, batches.
+pub const DEFAULT_ZENOH_QUEUE_CAPACITY: usize = 1024;
+
+/// Zenoh session role.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ZenohMode {
+    /// A peer: no router needed, sensors (or their gateway) connect to it or it to them.
+    #[default]
+    Peer,
+    /// A client of a Zenoh router given in `connect`.
+    Client,
+}
+
+impl ZenohMode {
+    /// As Zenoh's `mode` string.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ZenohMode::Peer => "peer",
+            ZenohMode::Client => "client",
+        }
+    }
+}
+
+/// The live edge of `daf run` (see [`crate::agent::live`]).
+///
+/// With `config_file`, that Zenoh JSON5 file is the base and the keys set here override it;
+/// without it, unset keys take their defaults (peer, listen on loopback port 7447, no
+/// connect, no multicast scouting).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZenohConfig {
+    /// Bridge identifier in the key expressions (`bridge/{bridge_id}/...`); required by
+    /// `daf run`. One key chunk: no `/`, `*`, `$`, `?`, `#`, not empty.
+    pub bridge_id: Option<String>,
+    /// `"peer"` (default) or `"client"`.
+    pub mode: Option<ZenohMode>,
+    /// Endpoints to listen on (default `["tcp/127.0.0.1:7447"]`: loopback only).
+    pub listen: Option<Vec<String>>,
+    /// Endpoints to connect to (default none; a client needs at least one).
+    pub connect: Option<Vec<String>>,
+    /// Multicast scouting (default false: peers are found through `listen`/`connect`).
+    pub multicast_scouting: Option<bool>,
+    /// A Zenoh JSON5 configuration file used as the base (`zenoh::Config::from_file`),
+    /// for TLS, access control, timeouts and the rest.
+    pub config_file: Option<std::path::PathBuf>,
+    /// Capacity of the bounded queue between the Zenoh receive threads and the pipeline,
+    /// batches (>= 1; default 1024). When it is full a batch is dropped and counted.
+    pub queue_capacity: Option<usize>,
+}
+
+impl ZenohConfig {
+    /// Listen endpoints in force.
+    pub fn listen_or_default(&self) -> Vec<String> {
+        self.listen
+            .clone()
+            .unwrap_or_else(|| vec![DEFAULT_ZENOH_LISTEN.to_string()])
+    }
+    /// Queue capacity in force.
+    pub fn queue_capacity_or_default(&self) -> usize {
+        self.queue_capacity.unwrap_or(DEFAULT_ZENOH_QUEUE_CAPACITY)
+    }
+}
+
+/// Whether `s` is usable as one chunk of a key expression.
+fn is_key_chunk(s: &str) -> bool {
+    !s.is_empty() && !s.contains(['/', '*', '$', '?', '#'])
+}
+
 /// Default fixed alert threshold (DAF).
 pub const DEFAULT_ALERT_DAF: f64 = 1.3;
 /// AASHTO LRFD dynamic load allowance IM = 33 % (Art. 3.6.2.1) as a DAF.
@@ -404,6 +478,14 @@ pub enum ConfigError {
     /// The TOML does not parse or has unknown keys / wrong types.
     #[error("configuration does not parse: {0}")]
     Parse(String),
+    /// A value required (by `daf run`) is not given.
+    #[error("{key} is required{why}")]
+    Missing {
+        /// Dotted key, e.g. `zenoh.bridge_id`.
+        key: String,
+        /// Why, starting with a separator (e.g. `" by daf run: ..."`), or empty.
+        why: String,
+    },
     /// A value outside its allowed range.
     #[error("{key} must be {allowed}, got {got}")]
     OutOfRange {
@@ -618,11 +700,92 @@ impl AgentConfig {
             );
         }
 
+        let z = &self.zenoh;
+        if let Some(id) = &z.bridge_id {
+            if !is_key_chunk(id) {
+                c.fail(
+                    "zenoh.bridge_id",
+                    "one non-empty key chunk (no '/', '*', '$', '?', '#')",
+                    format!("{id:?}"),
+                );
+            }
+        }
+        for (key, eps) in [("zenoh.listen", &z.listen), ("zenoh.connect", &z.connect)] {
+            for (i, ep) in eps.iter().flatten().enumerate() {
+                if let Err(e) = ep.parse::<zenoh::config::EndPoint>() {
+                    c.fail(
+                        &format!("{key}[{i}]"),
+                        "a Zenoh endpoint such as \"tcp/127.0.0.1:7447\"",
+                        format!("{ep:?} ({e})"),
+                    );
+                }
+            }
+        }
+        if z.mode == Some(ZenohMode::Client)
+            && z.config_file.is_none()
+            && !matches!(&z.connect, Some(v) if !v.is_empty())
+        {
+            c.fail(
+                "zenoh.connect",
+                "at least one endpoint when zenoh.mode = \"client\"",
+                "none".into(),
+            );
+        }
+        if let Some(n) = z.queue_capacity {
+            if n == 0 {
+                c.fail("zenoh.queue_capacity", ">= 1", "0".into());
+            }
+        }
+
         if c.0.is_empty() {
             Ok(())
         } else {
             Err(c.0)
         }
+    }
+
+    /// The bridge of a live run (`daf run`): there is no recording, so the id comes from
+    /// `[zenoh].bridge_id` and every value from `[bridge]`; each missing key is an error
+    /// naming it. The result is then checked as [`Self::resolve_bridge`] does.
+    pub fn live_bridge(&self) -> Result<BridgeInfo, Vec<ConfigError>> {
+        let mut errs = Vec::new();
+        let why = " by `daf run` (a live stream carries no bridge metadata)";
+        let o = &self.bridge;
+        let mut need = |key: &str, v: Option<f64>| {
+            v.unwrap_or_else(|| {
+                errs.push(ConfigError::Missing {
+                    key: key.into(),
+                    why: why.into(),
+                });
+                f64::NAN
+            })
+        };
+        let span_m = need("bridge.span_m", o.span_m);
+        let ei_nm2 = need("bridge.ei_nm2", o.ei_nm2);
+        let mass_per_m_kg = need("bridge.mass_per_m_kg", o.mass_per_m_kg);
+        let fn_hz = need("bridge.fn_hz", o.fn_hz);
+        let damping_ratio = need("bridge.damping_ratio", o.damping_ratio);
+        let gauge_c_m = need("bridge.gauge_c_m", o.gauge_c_m);
+        let id = self.zenoh.bridge_id.clone().unwrap_or_else(|| {
+            errs.push(ConfigError::Missing {
+                key: "zenoh.bridge_id".into(),
+                why: why.into(),
+            });
+            String::new()
+        });
+        if !errs.is_empty() {
+            return Err(errs);
+        }
+        self.resolve_bridge(&BridgeInfo {
+            id,
+            span_m,
+            ei_nm2,
+            mass_per_m_kg,
+            fn_hz,
+            damping_ratio,
+            gauge_c_m,
+            dls: None,
+        })
     }
 
     /// The recording's bridge with the `[bridge]` overrides and the DLS coefficients in
@@ -771,6 +934,91 @@ mod tests {
         let b = c.resolve_bridge(&rec).unwrap();
         assert_eq!(b.fn_hz, 3.39);
         assert_eq!(b.dls, Some(DlsCoefficients::EQ_8_4));
+    }
+
+    #[test]
+    fn zenoh_section_parses_and_validates_with_keys() {
+        let c = AgentConfig::from_toml_str(
+            "[zenoh]\nbridge_id = \"b1\"\nmode = \"client\"\n\
+             connect = [\"tcp/127.0.0.1:7447\"]\nmulticast_scouting = false\n",
+        )
+        .unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.zenoh.mode, Some(ZenohMode::Client));
+        assert_eq!(c.zenoh.listen_or_default(), vec![DEFAULT_ZENOH_LISTEN]);
+        assert!(AgentConfig::from_toml_str("[zenoh]\nmode = \"router\"\n").is_err());
+        assert!(AgentConfig::from_toml_str("[zenoh]\nlisten_on = []\n").is_err());
+
+        let mut c = AgentConfig::default();
+        c.zenoh.bridge_id = Some("a/b".into());
+        c.zenoh.listen = Some(vec!["tcp/127.0.0.1:7447".into(), "nonsense".into()]);
+        c.zenoh.mode = Some(ZenohMode::Client);
+        c.zenoh.queue_capacity = Some(0);
+        let text: Vec<String> = c
+            .validate()
+            .unwrap_err()
+            .iter()
+            .map(|e| e.to_string())
+            .collect();
+        for key in [
+            "zenoh.bridge_id",
+            "zenoh.listen[1]",
+            "zenoh.connect",
+            "zenoh.queue_capacity",
+        ] {
+            assert!(
+                text.iter().any(|t| t.starts_with(key)),
+                "{key} in {text:#?}"
+            );
+        }
+        assert_eq!(text.len(), 4, "{text:#?}");
+    }
+
+    #[test]
+    fn live_bridge_names_every_missing_key() {
+        let mut c = AgentConfig::default();
+        c.bridge.span_m = Some(30.0);
+        let text: Vec<String> = c
+            .live_bridge()
+            .unwrap_err()
+            .iter()
+            .map(|e| e.to_string())
+            .collect();
+        for key in [
+            "bridge.ei_nm2",
+            "bridge.mass_per_m_kg",
+            "bridge.fn_hz",
+            "bridge.damping_ratio",
+            "bridge.gauge_c_m",
+            "zenoh.bridge_id",
+        ] {
+            assert!(
+                text.iter()
+                    .any(|t| t.starts_with(&format!("{key} is required"))),
+                "{key} in {text:#?}"
+            );
+        }
+        assert_eq!(text.len(), 6);
+        c.bridge = BridgeOverrides {
+            span_m: Some(30.0),
+            ei_nm2: Some(7.9e10),
+            mass_per_m_kg: Some(21068.0),
+            fn_hz: Some(3.39),
+            damping_ratio: Some(0.03),
+            gauge_c_m: Some(1.1),
+        };
+        c.zenoh.bridge_id = Some("b1".into());
+        let b = c.live_bridge().unwrap();
+        assert_eq!((b.id.as_str(), b.fn_hz), ("b1", 3.39));
+        assert_eq!(b.dls, Some(DlsCoefficients::EQ_8_4));
+    }
+
+    #[test]
+    fn shipped_live_example_parses_and_gives_a_live_bridge() {
+        let text = include_str!("../../config/agent-live-example.toml");
+        let c = AgentConfig::from_toml_str(text).unwrap();
+        c.validate().unwrap();
+        c.live_bridge().unwrap();
     }
 
     #[test]
