@@ -20,7 +20,7 @@ use super::config::{AgentConfig, ConfigError};
 use super::detect::{DetectError, DetectedEvent, Detector};
 use super::estimate::Estimator;
 use super::{s_to_ns, Flag};
-use crate::signal::{BridgeInfo, Channel, Event, SampleBatch};
+use crate::signal::{Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch};
 use serde::Serialize;
 use std::collections::VecDeque;
 
@@ -100,6 +100,24 @@ pub struct Counters {
     pub accel_clock_resyncs: u64,
 }
 
+/// The alert for an event whose DAF exceeds `threshold_daf` (strictly, as the
+/// `over_alert_threshold` flag), or `None`. Replay and live emit exactly these.
+pub fn daf_alert(e: &Event, threshold_daf: f64) -> Option<Alert> {
+    let d = e.daf.filter(|d| *d > threshold_daf)?;
+    Some(Alert {
+        bridge: e.bridge.clone(),
+        time_ns: e.peak_time_ns,
+        kind: AlertKind::DafOverThreshold,
+        event_id: Some(e.event_id),
+        daf: Some(d),
+        threshold_daf: Some(threshold_daf),
+        message: format!(
+            "event {}: DAF {d:.3} exceeds the alert threshold {threshold_daf:.3}",
+            e.event_id
+        ),
+    })
+}
+
 /// The agent's synchronous core for one bridge.
 #[derive(Debug, Clone)]
 pub struct Pipeline {
@@ -157,6 +175,12 @@ impl Pipeline {
     /// DAF above which an event is flagged `over_alert_threshold`.
     pub fn alert_threshold_daf(&self) -> f64 {
         self.alert_threshold_daf
+    }
+
+    /// The alert for an event over [`Self::alert_threshold_daf`], if it is one (the rule
+    /// of the `over_alert_threshold` flag; see [`daf_alert`]).
+    pub fn alert_for(&self, e: &Event) -> Option<Alert> {
+        daf_alert(e, self.alert_threshold_daf)
     }
 
     /// Health counters.

@@ -7,7 +7,7 @@
 //! complete before the damage is still emitted, and the damage is reported.
 
 use super::config::{AgentConfig, ConfigError};
-use super::pipeline::{Counters, Pipeline, PipelineError};
+use super::pipeline::{daf_alert, Counters, Pipeline, PipelineError};
 use super::sink::{Sink, SinkError};
 use crate::recording::{wav::WavReader, Payload, RecordingError, RecordingReader};
 use crate::signal::{Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, Truth};
@@ -182,19 +182,7 @@ pub fn replay(
             for s in sinks.iter_mut() {
                 s.event(&e)?;
             }
-            if let Some(d) = e.daf.filter(|d| *d > threshold) {
-                let a = Alert {
-                    bridge: e.bridge.clone(),
-                    time_ns: e.peak_time_ns,
-                    kind: AlertKind::DafOverThreshold,
-                    event_id: Some(e.event_id),
-                    daf: Some(d),
-                    threshold_daf: Some(threshold),
-                    message: format!(
-                        "event {}: DAF {d:.3} exceeds the alert threshold {threshold:.3}",
-                        e.event_id
-                    ),
-                };
+            if let Some(a) = daf_alert(&e, threshold) {
                 for s in sinks.iter_mut() {
                     s.alert(&a)?;
                 }
