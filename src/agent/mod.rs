@@ -15,12 +15,15 @@
 //! - [`filter`]: zero-phase Butterworth filtering (forward–backward biquads).
 //! - [`estimate`]: Eq. 8.6/8.4/8.7 and the strain-only (B-WIM style) second estimate.
 //! - [`pipeline`]: batches in, [`crate::signal::Event`]s out, with counters.
+//! - [`replay`]: recordings through the pipeline; [`live`]: Zenoh through the pipeline.
+//! - [`sink`]: table, JSON lines, results MCAP.
 
 pub mod align;
 pub mod config;
 pub mod detect;
 pub mod estimate;
 pub mod filter;
+pub mod live;
 pub mod pipeline;
 pub mod replay;
 pub mod sink;

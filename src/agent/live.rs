@@ -1,0 +1,970 @@
+//! The live edge of the agent (`daf run`): Zenoh in, the same synchronous [`Pipeline`] as
+//! replay, Zenoh and local sinks out.
+//!
+//! ```text
+//!  zenoh receive threads                     owning task (one, holds the Pipeline)
+//!  ─────────────────────                     ─────────────────────────────────────
+//!  bridge/{id}/midspan/strain ─┐ decode JSON  ┌─> Pipeline::push (plain sync call)
+//!                              ├─ try_send ──>│     └─> per event: put bridge/{id}/daf/events
+//!  bridge/{id}/midspan/accel  ─┘ (bounded     │                    put bridge/{id}/daf/alerts (over threshold)
+//!                                 mpsc)       │                    local sinks (table/jsonl/MCAP)
+//!  bridge/{id}/daf/status (queryable) ───────>└─> answers with a JSON Status
+//! ```
+//!
+//! Async lives only here, at the edges. A subscriber callback runs on a Zenoh receive
+//! thread and must never block it: it decodes the JSON [`SampleBatch`] and `try_send`s it
+//! into one bounded channel ([`Intake`]). A full queue drops the batch and counts it, a
+//! payload that does not decode is counted per key with the last error kept; both show in
+//! the status reply and as fault alerts (at most one per second). The single owning task
+//! feeds the pipeline, publishes each event (encoding `application/json`), publishes an alert
+//! when the DAF is over the threshold (the same rule as replay, [`super::pipeline::daf_alert`]) and writes the
+//! local sinks. Sinks are synchronous; the owning task is the future driven by
+//! `Runtime::block_on` on the CLI's own thread, not a runtime worker, so a slow disk never
+//! stalls Zenoh.
+//!
+//! Shutdown (the mini-redis shape): [`run`] takes the shutdown signal as a future (the CLI
+//! passes SIGINT/SIGTERM through a `watch` channel). When it resolves, the subscribers are
+//! undeclared (dropping them drops the callbacks and with them every [`Intake`] sender), the
+//! queue is closed and drained until `recv` returns `None` (no sender left), then
+//! [`Pipeline::finish`] flushes the open and waiting events, they are published, every sink
+//! is finished (the results MCAP is valid) and the session is closed.
+//!
+//! Latency is measured from the instant the batch that completes an event is received (in
+//! the callback, before decoding) to the return of that event's publication; the status
+//! reply gives p50/p99/max over the last [`LATENCY_WINDOW`] events.
+
+use super::config::{AgentConfig, ConfigError, ZenohConfig};
+use super::pipeline::{Counters, Pipeline, PipelineError};
+use super::sink::{Sink, SinkError};
+use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch};
+use serde::Serialize;
+use std::collections::{BTreeMap, VecDeque};
+use std::future::Future;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tokio::sync::mpsc;
+use zenoh::bytes::Encoding;
+
+/// Number of recent event latencies kept for the percentiles.
+pub const LATENCY_WINDOW: usize = 10_000;
+/// Window over which `samples_per_s` is measured.
+pub const RATE_WINDOW: Duration = Duration::from_secs(10);
+/// How often fault counters are checked for new drops and decode errors.
+pub const FAULT_CHECK_PERIOD: Duration = Duration::from_secs(1);
+
+/// Errors that stop (or prevent) a live run.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    /// The configuration cannot be used; every error is listed.
+    #[error("configuration:\n  {}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("\n  "))]
+    Config(Vec<ConfigError>),
+    /// The Zenoh configuration is refused by Zenoh.
+    #[error("{key}: {message}")]
+    ZenohConfig {
+        /// The agent configuration key (or file) at fault.
+        key: String,
+        /// Zenoh's reason.
+        message: String,
+    },
+    /// A Zenoh operation failed (opening the session, declaring a key, ...).
+    #[error("zenoh: cannot {action}: {message}")]
+    Zenoh {
+        /// What was being done.
+        action: String,
+        /// Zenoh's reason.
+        message: String,
+    },
+    /// The pipeline refused the setup.
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// A local sink failed.
+    #[error(transparent)]
+    Sink(#[from] SinkError),
+}
+
+fn zerr(action: impl Into<String>) -> impl FnOnce(zenoh::Error) -> LiveError {
+    let action = action.into();
+    move |e| LiveError::Zenoh {
+        action,
+        message: e.to_string(),
+    }
+}
+
+/// The Zenoh session configuration for `[zenoh]`: `config_file` as the base (if any),
+/// then the keys that are set (or their defaults when there is no file). Errors name the
+/// agent configuration key.
+pub fn zenoh_config(z: &ZenohConfig) -> Result<zenoh::Config, LiveError> {
+    let mut c = match &z.config_file {
+        Some(p) => zenoh::Config::from_file(p).map_err(|e| LiveError::ZenohConfig {
+            key: format!("zenoh.config_file ({})", p.display()),
+            message: e.to_string(),
+        })?,
+        None => zenoh::Config::default(),
+    };
+    let base = z.config_file.is_none();
+    let mut set = |key: &str, zkey: &str, value: Option<String>| -> Result<(), LiveError> {
+        if let Some(v) = value {
+            c.insert_json5(zkey, &v)
+                .map_err(|e| LiveError::ZenohConfig {
+                    key: key.to_string(),
+                    message: e.to_string(),
+                })?;
+        }
+        Ok(())
+    };
+    let mode = z.mode.or(base.then_some(Default::default()));
+    set("zenoh.mode", "mode", mode.map(|m| m.as_str().to_json()))?;
+    let listen = z.listen.clone().or(base.then(|| z.listen_or_default()));
+    set(
+        "zenoh.listen",
+        "listen/endpoints",
+        listen.map(|v| v.to_json()),
+    )?;
+    let connect = z.connect.as_ref().map(|v| v.to_json());
+    set("zenoh.connect", "connect/endpoints", connect)?;
+    let scouting = z.multicast_scouting.or(base.then_some(false));
+    set(
+        "zenoh.multicast_scouting",
+        "scouting/multicast/enabled",
+        scouting.map(|b| b.to_json()),
+    )?;
+    Ok(c)
+}
+
+/// JSON text of a plain value (for `insert_json5`).
+trait ToJson {
+    fn to_json(&self) -> String;
+}
+
+impl<T: Serialize + ?Sized> ToJson for T {
+    fn to_json(&self) -> String {
+        serde_json::to_string(self).unwrap_or_default()
+    }
+}
+
+/// One decoded batch on its way to the pipeline.
+#[derive(Debug, Clone)]
+pub struct Received {
+    /// Which stream.
+    pub channel: Channel,
+    /// The batch.
+    pub batch: SampleBatch,
+    /// When the callback received it (start of the latency measurement).
+    pub at: Instant,
+}
+
+/// Intake counters of one stream (updated on the Zenoh receive threads).
+#[derive(Debug, Default)]
+pub struct StreamIntake {
+    /// Batches decoded and queued.
+    pub queued: AtomicU64,
+    /// Batches dropped because the queue was full.
+    pub dropped_full: AtomicU64,
+    /// Batches dropped because the agent was shutting down.
+    pub dropped_closed: AtomicU64,
+    /// Payloads that are not a JSON sample batch (or not in a JSON encoding).
+    pub decode_errors: AtomicU64,
+    /// The latest decode error, with the key.
+    pub last_decode_error: Mutex<Option<String>>,
+}
+
+/// What the intake counted, for one stream (a plain copy).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct IntakeCounts {
+    /// Batches decoded and queued.
+    pub queued: u64,
+    /// Batches dropped because the queue was full.
+    pub dropped_full: u64,
+    /// Batches dropped while shutting down.
+    pub dropped_closed: u64,
+    /// Payloads that did not decode.
+    pub decode_errors: u64,
+    /// The latest decode error, with the key.
+    pub last_decode_error: Option<String>,
+}
+
+impl StreamIntake {
+    /// A copy of the counters.
+    pub fn counts(&self) -> IntakeCounts {
+        IntakeCounts {
+            queued: self.queued.load(Ordering::Relaxed),
+            dropped_full: self.dropped_full.load(Ordering::Relaxed),
+            dropped_closed: self.dropped_closed.load(Ordering::Relaxed),
+            decode_errors: self.decode_errors.load(Ordering::Relaxed),
+            last_decode_error: self
+                .last_decode_error
+                .lock()
+                .map(|g| g.clone())
+                .unwrap_or_default(),
+        }
+    }
+}
+
+/// The intake counters of both streams (shared with the callbacks).
+#[derive(Debug, Clone, Default)]
+pub struct IntakeStats {
+    strain: Arc<StreamIntake>,
+    accel: Arc<StreamIntake>,
+}
+
+impl IntakeStats {
+    /// The counters of one stream.
+    pub fn stream(&self, channel: Channel) -> &StreamIntake {
+        match channel {
+            Channel::Strain => &self.strain,
+            Channel::Accel => &self.accel,
+        }
+    }
+    /// Copies, strain then accel.
+    pub fn counts(&self) -> [IntakeCounts; 2] {
+        [self.strain.counts(), self.accel.counts()]
+    }
+}
+
+/// What became of an offered payload.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Offer {
+    /// Decoded and queued.
+    Queued,
+    /// Decoded, but the queue was full: dropped and counted.
+    DroppedFull,
+    /// Decoded, but the agent is shutting down: dropped and counted.
+    DroppedClosed,
+    /// Not a sample batch: counted, last error kept.
+    DecodeError,
+}
+
+/// The non-blocking edge between the Zenoh receive threads and the owning task: decode,
+/// then `try_send` into one bounded channel. Cloned into each subscriber callback.
+#[derive(Debug, Clone)]
+pub struct Intake {
+    tx: mpsc::Sender<Received>,
+    stats: IntakeStats,
+    strain_key: Arc<str>,
+    accel_key: Arc<str>,
+}
+
+/// Whether a sample's encoding may carry a JSON sample batch: `application/json`,
+/// `text/json`, or Zenoh's untyped defaults (`zenoh/bytes`, `zenoh/string`).
+pub fn is_json_encoding(e: &Encoding) -> bool {
+    [
+        Encoding::APPLICATION_JSON,
+        Encoding::TEXT_JSON,
+        Encoding::ZENOH_BYTES,
+        Encoding::ZENOH_STRING,
+    ]
+    .iter()
+    .any(|ok| ok == e)
+}
+
+/// Decodes a JSON sample batch (`{"t0_ns", "period_ns", "values"}`, DOMAIN.md §4).
+pub fn decode_batch(payload: &[u8]) -> Result<SampleBatch, String> {
+    serde_json::from_slice(payload).map_err(|e| format!("not a JSON sample batch: {e}"))
+}
+
+impl Intake {
+    /// An intake for bridge `bridge_id` and the receiver the owning task reads.
+    pub fn new(bridge_id: &str, capacity: usize) -> (Intake, mpsc::Receiver<Received>) {
+        let (tx, rx) = mpsc::channel(capacity.max(1));
+        (
+            Intake {
+                tx,
+                stats: IntakeStats::default(),
+                strain_key: keys::strain(bridge_id).into(),
+                accel_key: keys::accel(bridge_id).into(),
+            },
+            rx,
+        )
+    }
+
+    /// The counters of one stream.
+    pub fn stats(&self, channel: Channel) -> &StreamIntake {
+        self.stats.stream(channel)
+    }
+
+    /// A handle on the counters that holds no sender.
+    pub fn stats_handle(&self) -> IntakeStats {
+        self.stats.clone()
+    }
+
+    fn key(&self, channel: Channel) -> &str {
+        match channel {
+            Channel::Strain => &self.strain_key,
+            Channel::Accel => &self.accel_key,
+        }
+    }
+
+    /// Never blocks: decodes `payload` (refused when `json_encoding` is false) and queues
+    /// it, or counts why not.
+    pub fn offer(
+        &self,
+        channel: Channel,
+        json_encoding: Result<(), String>,
+        payload: &[u8],
+    ) -> Offer {
+        let at = Instant::now();
+        let stats = self.stats(channel);
+        let decoded = json_encoding.and_then(|()| decode_batch(payload));
+        let batch = match decoded {
+            Ok(b) => b,
+            Err(e) => {
+                let n = stats.decode_errors.fetch_add(1, Ordering::Relaxed) + 1;
+                let msg = format!("{}: {e}", self.key(channel));
+                if n.is_power_of_two() {
+                    tracing::warn!(key = self.key(channel), decode_errors = n, error = %e, "payload rejected");
+                }
+                if let Ok(mut g) = stats.last_decode_error.lock() {
+                    *g = Some(msg);
+                }
+                return Offer::DecodeError;
+            }
+        };
+        match self.tx.try_send(Received { channel, batch, at }) {
+            Ok(()) => {
+                stats.queued.fetch_add(1, Ordering::Relaxed);
+                Offer::Queued
+            }
+            Err(mpsc::error::TrySendError::Full(_)) => {
+                let n = stats.dropped_full.fetch_add(1, Ordering::Relaxed) + 1;
+                if n.is_power_of_two() {
+                    tracing::warn!(
+                        key = self.key(channel),
+                        dropped = n,
+                        "intake queue full: batch dropped"
+                    );
+                }
+                Offer::DroppedFull
+            }
+            Err(mpsc::error::TrySendError::Closed(_)) => {
+                stats.dropped_closed.fetch_add(1, Ordering::Relaxed);
+                Offer::DroppedClosed
+            }
+        }
+    }
+
+    /// [`Self::offer`] for a Zenoh sample (what the subscriber callbacks call).
+    pub fn offer_sample(&self, channel: Channel, sample: &zenoh::sample::Sample) -> Offer {
+        let enc = if is_json_encoding(sample.encoding()) {
+            Ok(())
+        } else {
+            Err(format!(
+                "encoding {} is not application/json",
+                sample.encoding()
+            ))
+        };
+        self.offer(channel, enc, &sample.payload().to_bytes())
+    }
+}
+
+/// Latency percentiles, ms.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct LatencyStats {
+    /// Events measured (within the window).
+    pub count: usize,
+    /// Median, ms.
+    pub p50_ms: Option<f64>,
+    /// 99th percentile, ms.
+    pub p99_ms: Option<f64>,
+    /// Maximum, ms.
+    pub max_ms: Option<f64>,
+}
+
+impl LatencyStats {
+    fn of(window: &VecDeque<Duration>) -> LatencyStats {
+        let mut v: Vec<f64> = window.iter().map(|d| d.as_secs_f64() * 1e3).collect();
+        v.sort_by(f64::total_cmp);
+        // Nearest rank.
+        let pct = |p: f64| -> Option<f64> {
+            let n = v.len();
+            (n > 0).then(|| v[((p * n as f64).ceil() as usize).clamp(1, n) - 1])
+        };
+        LatencyStats {
+            count: v.len(),
+            p50_ms: pct(0.50),
+            p99_ms: pct(0.99),
+            max_ms: v.last().copied(),
+        }
+    }
+}
+
+/// Health of one stream in the status reply.
+#[derive(Debug, Clone, Serialize)]
+pub struct StreamStatus {
+    /// Key expression.
+    pub key: String,
+    /// Intake counters (queued, dropped, decode errors).
+    #[serde(flatten)]
+    pub intake: IntakeCounts,
+    /// Batches the pipeline has taken.
+    pub batches_processed: u64,
+    /// Time of the newest sample processed (sensor clock), ns.
+    pub last_sample_time_ns: Option<u64>,
+    /// Seconds since a batch of this stream last arrived (agent clock).
+    pub last_received_s_ago: Option<f64>,
+    /// Samples per second processed over the last 10 s (agent clock).
+    pub samples_per_s: f64,
+}
+
+/// The last event published.
+#[derive(Debug, Clone, Serialize)]
+pub struct LastEvent {
+    /// Its id.
+    pub event_id: u64,
+    /// Its peak instant (sensor clock), ns.
+    pub peak_time_ns: u64,
+    /// When it was published (agent wall clock), ns since the Unix epoch.
+    pub published_time_ns: u64,
+    /// Its DAF.
+    pub daf: Option<f64>,
+}
+
+/// The reply of `bridge/{id}/daf/status` (JSON).
+#[derive(Debug, Clone, Serialize)]
+pub struct Status {
+    /// Bridge identifier.
+    pub bridge: String,
+    /// `"running"` or `"stopping"`.
+    pub state: &'static str,
+    /// Seconds since the session opened.
+    pub uptime_s: f64,
+    /// Pipeline counters.
+    pub counters: Counters,
+    /// Events detected and waiting for acceleration.
+    pub pending_events: usize,
+    /// Events published on `bridge/{id}/daf/events`.
+    pub events_published: u64,
+    /// Alerts published on `bridge/{id}/daf/alerts`.
+    pub alerts_published: u64,
+    /// Publications that failed.
+    pub publish_errors: u64,
+    /// The intake queue's capacity, batches.
+    pub queue_capacity: usize,
+    /// Per-stream health.
+    pub streams: BTreeMap<&'static str, StreamStatus>,
+    /// The last event.
+    pub last_event: Option<LastEvent>,
+    /// Batch received → event published, over the last events.
+    pub latency: LatencyStats,
+    /// The latest rejected samples, with their place.
+    pub recent_rejections: Vec<String>,
+    /// DAF above which an event is an alert.
+    pub alert_threshold_daf: f64,
+}
+
+/// What a live run did.
+#[derive(Debug, Default)]
+pub struct LiveOutcome {
+    /// Events published.
+    pub events: u64,
+    /// Alerts published.
+    pub alerts: u64,
+    /// Pipeline counters at the end.
+    pub counters: Counters,
+    /// Intake counters at the end, strain then accel.
+    pub intake: [IntakeCounts; 2],
+    /// Latency at the end.
+    pub latency: LatencyStats,
+    /// Input faults (drops, decode errors, rejected samples); non-empty means exit code 1.
+    pub faults: Vec<String>,
+}
+
+#[derive(Debug, Default)]
+struct StreamHealth {
+    batches: u64,
+    last_sample_ns: Option<u64>,
+    last_at: Option<Instant>,
+    recent: VecDeque<(Instant, u64)>,
+}
+
+impl StreamHealth {
+    fn record(&mut self, b: &SampleBatch, at: Instant) {
+        self.batches += 1;
+        if let Some(last) = b.values.len().checked_sub(1) {
+            let t = super::batch_time_ns(b, last);
+            self.last_sample_ns = t.max(self.last_sample_ns);
+        }
+        self.last_at = Some(at);
+        self.recent.push_back((at, b.values.len() as u64));
+        self.prune(at);
+    }
+    fn prune(&mut self, now: Instant) {
+        while self
+            .recent
+            .front()
+            .is_some_and(|(t, _)| now.duration_since(*t) > RATE_WINDOW)
+        {
+            self.recent.pop_front();
+        }
+    }
+    fn rate(&mut self, now: Instant, uptime: Duration) -> f64 {
+        self.prune(now);
+        let n: u64 = self.recent.iter().map(|(_, n)| n).sum();
+        let span = RATE_WINDOW.min(uptime).as_secs_f64().max(1e-3);
+        n as f64 / span
+    }
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+/// The owning task's state: the pipeline, the publishers, the sinks, the health.
+struct Agent<'s> {
+    pipeline: Pipeline,
+    events_pub: zenoh::pubsub::Publisher<'s>,
+    alerts_pub: zenoh::pubsub::Publisher<'s>,
+    sinks: &'s mut [Box<dyn Sink>],
+    intake: IntakeStats,
+    queue_capacity: usize,
+    started: Instant,
+    health: [StreamHealth; 2],
+    latencies: VecDeque<Duration>,
+    last_event: Option<LastEvent>,
+    events: u64,
+    alerts: u64,
+    publish_errors: u64,
+    sink_error: Option<SinkError>,
+    /// Faults already reported: (dropped, decode errors, rejected samples).
+    reported: (u64, u64, u64),
+    faults: Vec<String>,
+}
+
+impl Agent<'_> {
+    fn bridge_id(&self) -> String {
+        self.pipeline.bridge().id.clone()
+    }
+
+    async fn handle(&mut self, r: Received) {
+        let k = match r.channel {
+            Channel::Strain => 0,
+            Channel::Accel => 1,
+        };
+        self.health[k].record(&r.batch, r.at);
+        let events = self.pipeline.push(r.channel, &r.batch);
+        for e in events {
+            self.publish(e, Some(r.at)).await;
+        }
+    }
+
+    async fn publish(&mut self, e: Event, received: Option<Instant>) {
+        match serde_json::to_vec(&e) {
+            Ok(json) => match self.events_pub.put(json).await {
+                Ok(()) => {
+                    self.events += 1;
+                    if let Some(at) = received {
+                        if self.latencies.len() == LATENCY_WINDOW {
+                            self.latencies.pop_front();
+                        }
+                        let d = at.elapsed();
+                        self.latencies.push_back(d);
+                        tracing::debug!(
+                            event_id = e.event_id,
+                            latency_us = d.as_micros() as u64,
+                            "event published"
+                        );
+                    }
+                }
+                Err(err) => {
+                    self.publish_errors += 1;
+                    tracing::warn!(event_id = e.event_id, error = %err, "event publication failed");
+                }
+            },
+            Err(err) => {
+                tracing::error!(event_id = e.event_id, error = %err, "event does not serialise")
+            }
+        }
+        self.last_event = Some(LastEvent {
+            event_id: e.event_id,
+            peak_time_ns: e.peak_time_ns,
+            published_time_ns: now_ns(),
+            daf: e.daf,
+        });
+        self.each_sink(|s| s.event(&e));
+        if let Some(a) = self.pipeline.alert_for(&e) {
+            self.alert(a).await;
+        }
+    }
+
+    async fn alert(&mut self, a: Alert) {
+        match serde_json::to_vec(&a) {
+            Ok(json) => match self.alerts_pub.put(json).await {
+                Ok(()) => self.alerts += 1,
+                Err(err) => {
+                    self.publish_errors += 1;
+                    tracing::warn!(error = %err, "alert publication failed");
+                }
+            },
+            Err(err) => tracing::error!(error = %err, "alert does not serialise"),
+        }
+        self.each_sink(|s| s.alert(&a));
+    }
+
+    fn each_sink(&mut self, mut f: impl FnMut(&mut Box<dyn Sink>) -> Result<(), SinkError>) {
+        for s in self.sinks.iter_mut() {
+            if let Err(e) = f(s) {
+                tracing::error!(error = %e, "sink failed");
+                self.sink_error.get_or_insert(e);
+            }
+        }
+    }
+
+    fn intake_counts(&self) -> [IntakeCounts; 2] {
+        self.intake.counts()
+    }
+
+    /// New drops, decode errors or rejected samples since the last check become one fault
+    /// alert (so a flood of bad input makes at most one alert per check).
+    async fn check_faults(&mut self) {
+        let ic = self.intake_counts();
+        let dropped: u64 = ic.iter().map(|c| c.dropped_full).sum();
+        let decode: u64 = ic.iter().map(|c| c.decode_errors).sum();
+        let c = self.pipeline.counters();
+        let rejected = c.strain_rejected.total() + c.accel_rejected.total();
+        let (d0, e0, r0) = self.reported;
+        if (dropped, decode, rejected) == (d0, e0, r0) {
+            return;
+        }
+        self.reported = (dropped, decode, rejected);
+        let mut parts = Vec::new();
+        if dropped > d0 {
+            parts.push(format!(
+                "{} batches dropped, intake queue full (strain {}, accel {})",
+                dropped - d0,
+                ic[0].dropped_full,
+                ic[1].dropped_full
+            ));
+        }
+        if decode > e0 {
+            let last = ic
+                .iter()
+                .filter_map(|c| c.last_decode_error.clone())
+                .next_back()
+                .unwrap_or_default();
+            parts.push(format!(
+                "{} payloads not decoded; latest: {last}",
+                decode - e0
+            ));
+        }
+        if rejected > r0 {
+            let last = self
+                .pipeline
+                .recent_rejections()
+                .last()
+                .map(|e| e.to_string())
+                .unwrap_or_default();
+            parts.push(format!(
+                "{} samples rejected (strain {}, accel {}); latest: {last}",
+                rejected - r0,
+                c.strain_rejected.total(),
+                c.accel_rejected.total()
+            ));
+        }
+        let msg = parts.join("; ");
+        self.faults.push(msg.clone());
+        let time_ns = self
+            .health
+            .iter()
+            .filter_map(|h| h.last_sample_ns)
+            .max()
+            .unwrap_or(0);
+        self.alert(Alert {
+            bridge: self.bridge_id(),
+            time_ns,
+            kind: AlertKind::Fault,
+            event_id: None,
+            daf: None,
+            threshold_daf: None,
+            message: msg,
+        })
+        .await;
+    }
+
+    fn status(&mut self, state: &'static str) -> Status {
+        let now = Instant::now();
+        let uptime = now.duration_since(self.started);
+        let ic = self.intake_counts();
+        let id = self.bridge_id();
+        let mut streams = BTreeMap::new();
+        for (k, (name, key)) in [("strain", keys::strain(&id)), ("accel", keys::accel(&id))]
+            .into_iter()
+            .enumerate()
+        {
+            let h = &mut self.health[k];
+            streams.insert(
+                name,
+                StreamStatus {
+                    key,
+                    intake: ic[k].clone(),
+                    batches_processed: h.batches,
+                    last_sample_time_ns: h.last_sample_ns,
+                    last_received_s_ago: h.last_at.map(|t| now.duration_since(t).as_secs_f64()),
+                    samples_per_s: h.rate(now, uptime),
+                },
+            );
+        }
+        Status {
+            bridge: id,
+            state,
+            uptime_s: uptime.as_secs_f64(),
+            counters: self.pipeline.counters(),
+            pending_events: self.pipeline.pending_events(),
+            events_published: self.events,
+            alerts_published: self.alerts,
+            publish_errors: self.publish_errors,
+            queue_capacity: self.queue_capacity,
+            streams,
+            last_event: self.last_event.clone(),
+            latency: LatencyStats::of(&self.latencies),
+            recent_rejections: self
+                .pipeline
+                .recent_rejections()
+                .map(|e| e.to_string())
+                .collect(),
+            alert_threshold_daf: self.pipeline.alert_threshold_daf(),
+        }
+    }
+
+    async fn answer(&mut self, q: zenoh::query::Query, state: &'static str) {
+        let status = self.status(state);
+        let json = serde_json::to_vec(&status).unwrap_or_default();
+        if let Err(e) = q
+            .reply(q.key_expr().clone(), json)
+            .encoding(Encoding::APPLICATION_JSON)
+            .await
+        {
+            tracing::warn!(error = %e, "status reply failed");
+        }
+    }
+}
+
+/// Run the live agent until `shutdown` resolves: subscribe, process, publish, answer
+/// status queries; then drain, flush and close the session (see the module doc). `sinks`
+/// are written as events come; the caller owns them and finishes them afterwards, as in
+/// replay. The configuration must have a `[zenoh].bridge_id` and a complete `[bridge]`.
+pub async fn run(
+    cfg: AgentConfig,
+    sinks: &mut [Box<dyn Sink>],
+    shutdown: impl Future<Output = ()>,
+) -> Result<LiveOutcome, LiveError> {
+    if let Err(errs) = cfg.validate() {
+        return Err(LiveError::Config(errs));
+    }
+    let bridge: BridgeInfo = cfg.live_bridge().map_err(LiveError::Config)?;
+    let zcfg = zenoh_config(&cfg.zenoh)?;
+    let capacity = cfg.zenoh.queue_capacity_or_default();
+    let id = bridge.id.clone();
+    let pipeline = Pipeline::new(cfg, bridge)?;
+
+    let session = zenoh::open(zcfg).await.map_err(zerr(
+        "open the session (check zenoh.listen / zenoh.connect)",
+    ))?;
+    let (intake, mut rx) = Intake::new(&id, capacity);
+    let events_pub = session
+        .declare_publisher(keys::events(&id))
+        .encoding(Encoding::APPLICATION_JSON)
+        .await
+        .map_err(zerr(format!("declare the publisher {}", keys::events(&id))))?;
+    let alerts_pub = session
+        .declare_publisher(keys::alerts(&id))
+        .encoding(Encoding::APPLICATION_JSON)
+        .await
+        .map_err(zerr(format!("declare the publisher {}", keys::alerts(&id))))?;
+    let status_q = session
+        .declare_queryable(keys::status(&id))
+        .await
+        .map_err(zerr(format!("declare the queryable {}", keys::status(&id))))?;
+    let mut subscribers = Vec::new();
+    for (channel, key) in [
+        (Channel::Strain, keys::strain(&id)),
+        (Channel::Accel, keys::accel(&id)),
+    ] {
+        let intake = intake.clone();
+        let sub = session
+            .declare_subscriber(key.as_str())
+            .callback(move |sample| {
+                intake.offer_sample(channel, &sample);
+            })
+            .await
+            .map_err(zerr(format!("subscribe to {key}")))?;
+        subscribers.push(sub);
+    }
+    // The callbacks now hold the only senders.
+    let intake_stats = intake.stats_handle();
+    drop(intake);
+    tracing::info!(bridge = %id, zid = %session.zid(), capacity, "live agent running");
+
+    let mut agent = Agent {
+        pipeline,
+        events_pub,
+        alerts_pub,
+        sinks,
+        intake: intake_stats,
+        queue_capacity: capacity,
+        started: Instant::now(),
+        health: Default::default(),
+        latencies: VecDeque::new(),
+        last_event: None,
+        events: 0,
+        alerts: 0,
+        publish_errors: 0,
+        sink_error: None,
+        reported: (0, 0, 0),
+        faults: Vec::new(),
+    };
+    let mut tick = tokio::time::interval(FAULT_CHECK_PERIOD);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    tokio::pin!(shutdown);
+    let mut queries_open = true;
+    loop {
+        tokio::select! {
+            biased;
+            () = &mut shutdown => break,
+            r = rx.recv() => match r {
+                Some(r) => agent.handle(r).await,
+                None => break,
+            },
+            q = status_q.recv_async(), if queries_open => match q {
+                Ok(q) => agent.answer(q, "running").await,
+                Err(e) => {
+                    tracing::warn!(error = %e, "status queryable closed");
+                    queries_open = false;
+                }
+            },
+            _ = tick.tick() => agent.check_faults().await,
+        }
+    }
+
+    tracing::info!("shutting down: undeclaring subscribers, draining the queue");
+    // Stop intake: undeclaring the subscribers drops their callbacks and the senders in
+    // them, so recv() ends with None once the queue is drained; closing the receiver as
+    // well refuses a send still in flight on a receive thread (counted `dropped_closed`).
+    for s in subscribers {
+        if let Err(e) = s.undeclare().await {
+            tracing::warn!(error = %e, "undeclare subscriber");
+        }
+    }
+    rx.close();
+    while let Some(r) = rx.recv().await {
+        agent.handle(r).await;
+    }
+    for e in agent.pipeline.finish() {
+        agent.publish(e, None).await;
+    }
+    agent.check_faults().await;
+    while let Ok(Some(q)) = status_q.try_recv() {
+        agent.answer(q, "stopping").await;
+    }
+    let outcome = LiveOutcome {
+        events: agent.events,
+        alerts: agent.alerts,
+        counters: agent.pipeline.counters(),
+        intake: agent.intake_counts(),
+        latency: LatencyStats::of(&agent.latencies),
+        faults: std::mem::take(&mut agent.faults),
+    };
+    let sink_error = agent.sink_error.take();
+    drop(agent);
+    drop(status_q);
+    if let Err(e) = session.close().await {
+        tracing::warn!(error = %e, "closing the zenoh session");
+    }
+    match sink_error {
+        Some(e) => Err(LiveError::Sink(e)),
+        None => Ok(outcome),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_payloads_are_counted_with_the_key_and_never_panic() {
+        let (intake, mut rx) = Intake::new("b1", 2);
+        assert_eq!(
+            intake.offer(Channel::Strain, Ok(()), b"{not json"),
+            Offer::DecodeError
+        );
+        assert_eq!(
+            intake.offer(
+                Channel::Strain,
+                Ok(()),
+                br#"{"t0_ns": -1, "period_ns": 1, "values": []}"#
+            ),
+            Offer::DecodeError
+        );
+        assert_eq!(
+            intake.offer(
+                Channel::Accel,
+                Err("encoding text/plain is not application/json".into()),
+                b"{}"
+            ),
+            Offer::DecodeError
+        );
+        let ok = br#"{"t0_ns": 1000, "period_ns": 10, "values": [1.0, 2.0]}"#;
+        assert_eq!(intake.offer(Channel::Strain, Ok(()), ok), Offer::Queued);
+        assert_eq!(intake.offer(Channel::Accel, Ok(()), ok), Offer::Queued);
+        // Full: dropped and counted, the callback does not wait.
+        assert_eq!(intake.offer(Channel::Accel, Ok(()), ok), Offer::DroppedFull);
+
+        let s = intake.stats(Channel::Strain).counts();
+        assert_eq!((s.queued, s.decode_errors, s.dropped_full), (1, 2, 0));
+        let e = s.last_decode_error.unwrap();
+        assert!(
+            e.starts_with("bridge/b1/midspan/strain: not a JSON sample batch"),
+            "{e}"
+        );
+        let a = intake.stats(Channel::Accel).counts();
+        assert_eq!((a.queued, a.decode_errors, a.dropped_full), (1, 1, 1));
+        assert!(a
+            .last_decode_error
+            .unwrap()
+            .contains("bridge/b1/midspan/accel: encoding"));
+
+        let r = rx.try_recv().unwrap();
+        assert_eq!((r.channel, r.batch.values.len()), (Channel::Strain, 2));
+        rx.close();
+        let _ = rx.try_recv();
+        let _ = rx.try_recv();
+        assert_eq!(
+            intake.offer(Channel::Strain, Ok(()), ok),
+            Offer::DroppedClosed
+        );
+        assert_eq!(intake.stats(Channel::Strain).counts().dropped_closed, 1);
+    }
+
+    #[test]
+    fn latency_percentiles_are_nearest_rank() {
+        let w: VecDeque<Duration> = (1..=100).map(Duration::from_millis).collect();
+        let s = LatencyStats::of(&w);
+        assert_eq!(s.count, 100);
+        assert_eq!(s.p50_ms, Some(50.0));
+        assert_eq!(s.p99_ms, Some(99.0));
+        assert_eq!(s.max_ms, Some(100.0));
+        assert_eq!(LatencyStats::of(&VecDeque::new()).p50_ms, None);
+    }
+
+    #[test]
+    fn zenoh_config_defaults_are_loopback_peer_without_scouting() {
+        let c = zenoh_config(&ZenohConfig::default()).unwrap();
+        assert_eq!(c.get_json("mode").unwrap(), "\"peer\"");
+        assert_eq!(
+            c.get_json("listen/endpoints").unwrap().replace(' ', ""),
+            "[\"tcp/127.0.0.1:7447\"]"
+        );
+        assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
+        let bad = ZenohConfig {
+            config_file: Some("/nonexistent/zenoh.json5".into()),
+            ..ZenohConfig::default()
+        };
+        let e = zenoh_config(&bad).unwrap_err().to_string();
+        assert!(
+            e.starts_with("zenoh.config_file (/nonexistent/zenoh.json5)"),
+            "{e}"
+        );
+    }
+}
