@@ -3,12 +3,15 @@
 //!
 //! Exit codes (documented in the README):
 //! - 0: success.
-//! - 1: bad input data (damaged or invalid recording, WIM file, samples): every valid result
-//!   before the fault was still written; the message names the file and record.
-//! - 2: usage or configuration error (flags, scenario or config file): nothing was run.
+//! - 1: bad input data (damaged or invalid recording, WIM file, samples; for `daf run`
+//!   batches dropped or undecodable, samples rejected): every valid result before the fault
+//!   was still written; the message names the file and record (or key).
+//! - 2: usage or configuration error (flags, scenario or config file; for `daf run` also a
+//!   Zenoh session that cannot open, e.g. an endpoint in use): nothing was run.
 //! - 3: internal error (a bug: please report it).
 
 pub mod replay;
+pub mod run;
 pub mod simulate;
 pub mod validate_config;
 
@@ -75,6 +78,9 @@ pub enum Command {
     Simulate(simulate::Args),
     /// Replay recordings through the agent: per-vehicle DAF table, JSON lines, results MCAP.
     Replay(replay::Args),
+    /// Run the agent live over Zenoh until SIGINT/SIGTERM: events, alerts and status on
+    /// `bridge/{id}/daf/...`, the table/JSON lines locally, optionally a results MCAP.
+    Run(run::Args),
     /// Check an agent configuration file and list every error.
     ValidateConfig(validate_config::Args),
 }
@@ -84,6 +90,7 @@ pub fn dispatch(cli: Cli) -> Result<(), Failure> {
     match cli.command {
         Command::Simulate(a) => simulate::run(a),
         Command::Replay(a) => replay::run(a),
+        Command::Run(a) => run::run(a),
         Command::ValidateConfig(a) => validate_config::run(a),
     }
 }

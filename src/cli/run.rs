@@ -1,0 +1,161 @@
+//! `daf run --config FILE`: the live agent over Zenoh until SIGINT/SIGTERM, with the
+//! per-vehicle table (default) or JSON lines on stdout (or `--output`) and optionally a
+//! results MCAP. Events, alerts and status are on Zenoh (`bridge/{id}/daf/...`).
+//!
+//! The tokio runtime is built here (multi-thread, 2 workers: a current-thread runtime
+//! panics inside Zenoh); the signal handler turns SIGINT/SIGTERM into a `watch` that the
+//! agent takes as its shutdown future.
+
+use super::replay::{load_config, Format};
+use super::Failure;
+use crate::agent::live::{self, LiveError};
+use crate::agent::sink::{JsonlSink, McapSink, Sink, TableSink};
+use anyhow::Context;
+use std::io::Write;
+use std::path::PathBuf;
+
+/// Arguments of `daf run`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Agent configuration (TOML) with `[zenoh].bridge_id` and a complete `[bridge]`.
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Output format of the local results.
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: Format,
+    /// Write the table/JSON lines to this file instead of stdout.
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+    /// Also write events and alerts to a results MCAP (valid after SIGINT/SIGTERM).
+    #[arg(long)]
+    pub results: Option<PathBuf>,
+    /// No summary on stderr at exit.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Resolves on the first SIGINT or SIGTERM.
+async fn signal() {
+    let ctrl_c = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = ctrl_c => {},
+                    _ = term.recv() => {},
+                }
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "cannot listen for SIGTERM; SIGINT only");
+                let _ = ctrl_c.await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = ctrl_c.await;
+    }
+}
+
+/// Run `daf run`.
+pub fn run(args: Args) -> Result<(), Failure> {
+    let cfg = load_config(Some(&args.config))?;
+    let config_err = |errs: Vec<crate::agent::config::ConfigError>| {
+        let list: Vec<String> = errs.iter().map(|e| format!("  {e}")).collect();
+        Failure::config(anyhow::anyhow!(
+            "{}: {} error(s):\n{}",
+            args.config.display(),
+            errs.len(),
+            list.join("\n")
+        ))
+    };
+    // Checked before anything is created, so a bad config leaves no output behind.
+    let bridge = cfg.live_bridge().map_err(config_err)?;
+    live::zenoh_config(&cfg.zenoh).map_err(Failure::config)?;
+
+    let out: Box<dyn Write> = match &args.output {
+        Some(p) => Box::new(std::io::LineWriter::new(
+            std::fs::File::create(p)
+                .with_context(|| format!("{}: cannot create", p.display()))
+                .map_err(Failure::config)?,
+        )),
+        None => Box::new(std::io::stdout()),
+    };
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    match args.format {
+        Format::Table => sinks.push(Box::new(TableSink::new(out, false))),
+        Format::Jsonl => sinks.push(Box::new(JsonlSink::new(out))),
+    }
+    if let Some(p) = &args.results {
+        sinks.push(Box::new(
+            McapSink::create(p, &bridge)
+                .with_context(|| format!("{}: cannot create results file", p.display()))
+                .map_err(Failure::config)?,
+        ));
+    }
+
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("cannot start the tokio runtime")
+        .map_err(Failure::internal)?;
+    let res = rt.block_on(async {
+        let (stop_tx, mut stop_rx) = tokio::sync::watch::channel(false);
+        let signals = tokio::spawn(async move {
+            signal().await;
+            tracing::info!("signal received: shutting down");
+            let _ = stop_tx.send(true);
+        });
+        let shutdown = async move {
+            let _ = stop_rx.wait_for(|stop| *stop).await;
+        };
+        let res = live::run(cfg, &mut sinks, shutdown).await;
+        signals.abort();
+        res
+    });
+    let mut finish_err = None;
+    for s in sinks {
+        if let Err(e) = s.finish() {
+            finish_err.get_or_insert(e);
+        }
+    }
+    rt.shutdown_timeout(std::time::Duration::from_secs(2));
+    let outcome = match res {
+        Ok(o) => o,
+        Err(
+            e @ (LiveError::Config(_) | LiveError::ZenohConfig { .. } | LiveError::Pipeline(_)),
+        ) => return Err(Failure::config(e)),
+        // Cannot open the session or declare: an endpoint in use or unreachable.
+        Err(e @ LiveError::Zenoh { .. }) => return Err(Failure::config(e)),
+        Err(e @ LiveError::Sink(_)) => return Err(Failure::internal(e)),
+    };
+    if let Some(e) = finish_err {
+        return Err(Failure::input(anyhow::anyhow!("writing results: {e}")));
+    }
+    if !args.quiet {
+        let l = &outcome.latency;
+        let ms = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.3} ms"));
+        eprintln!(
+            "\n{} events, {} alerts published; {} strain and {} accel samples; latency p50 {}, p99 {} ({} events)",
+            outcome.events,
+            outcome.alerts,
+            outcome.counters.strain_samples_in,
+            outcome.counters.accel_samples_in,
+            ms(l.p50_ms),
+            ms(l.p99_ms),
+            l.count
+        );
+    }
+    if outcome.faults.is_empty() {
+        Ok(())
+    } else {
+        Err(Failure::input(anyhow::anyhow!(
+            "{} input fault report(s); every event was still published:\n  {}",
+            outcome.faults.len(),
+            outcome.faults.join("\n  ")
+        )))
+    }
+}
