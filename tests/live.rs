@@ -1,0 +1,317 @@
+//! `daf run` live over Zenoh on loopback: the binary listens, the independent Python client
+//! (`tests/python/live_publish.py`, eclipse-zenoh + mcap) publishes a simulated recording's
+//! batches faster than real time, receives every event and queries the status; SIGINT then
+//! ends the agent cleanly with a valid results MCAP.
+//!
+//! Needs python3 with `eclipse-zenoh` and `mcap` (`tests/python/requirements.txt`); fails
+//! loudly without them unless `DAF_SKIP_PYTHON=1`.
+
+use daf::recording::{Payload, RecordingReader};
+use daf::signal::{keys, BridgeInfo, Event};
+use std::io::Read;
+use std::net::{TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_daf");
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn python_ready() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import zenoh, mcap"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        if std::env::var("DAF_SKIP_PYTHON").as_deref() == Ok("1") {
+            eprintln!(
+                "SKIPPED: python3 with eclipse-zenoh and mcap not available (DAF_SKIP_PYTHON=1)"
+            );
+            return false;
+        }
+        panic!(
+            "python3 with eclipse-zenoh and mcap is required \
+             (pip install -r tests/python/requirements.txt), or set DAF_SKIP_PYTHON=1"
+        );
+    }
+    true
+}
+
+fn free_port() -> u16 {
+    let l = TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap().port()
+}
+
+/// Kills the agent if the test fails before it is stopped.
+struct Agent(Option<Child>);
+
+impl Drop for Agent {
+    fn drop(&mut self) {
+        if let Some(c) = self.0.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn live_config(dir: &Path, b: &BridgeInfo, port: u16) -> PathBuf {
+    let text = format!(
+        "[bridge]\nspan_m = {:?}\nei_nm2 = {:?}\nmass_per_m_kg = {:?}\nfn_hz = {:?}\n\
+         damping_ratio = {:?}\ngauge_c_m = {:?}\n\n\
+         [zenoh]\nbridge_id = \"{}\"\nmode = \"peer\"\nlisten = [\"tcp/127.0.0.1:{port}\"]\n\
+         multicast_scouting = false\n",
+        b.span_m, b.ei_nm2, b.mass_per_m_kg, b.fn_hz, b.damping_ratio, b.gauge_c_m, b.id
+    );
+    let p = dir.join("live.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn wait_listening(port: u16, agent: &mut Child, limit: Duration) {
+    let t0 = Instant::now();
+    while TcpStream::connect(("127.0.0.1", port)).is_err() {
+        if let Some(st) = agent.try_wait().unwrap() {
+            let mut err = String::new();
+            if let Some(e) = agent.stderr.as_mut() {
+                let _ = e.read_to_string(&mut err);
+            }
+            panic!("daf run exited early ({st}):\n{err}");
+        }
+        assert!(
+            t0.elapsed() < limit,
+            "daf run not listening on {port} after {limit:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn wait_exit(agent: &mut Child, limit: Duration) -> std::process::ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(st) = agent.try_wait().unwrap() {
+            return st;
+        }
+        assert!(
+            t0.elapsed() < limit,
+            "daf run did not exit {limit:?} after SIGINT"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn live_python_client_gets_every_event_and_status_then_sigint_is_clean() {
+    if !python_ready() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("bd7.mcap");
+    let o = Command::new(BIN)
+        .args([
+            "simulate",
+            "--bridge",
+            "25",
+            "--fleet",
+            "bd7",
+            "--vehicles",
+            "4",
+        ])
+        .args(["--noise", "none", "--seed", "9", "--out"])
+        .arg(&rec)
+        .current_dir(ROOT)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "simulate: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let bridge = RecordingReader::open(&rec)
+        .unwrap()
+        .bridge()
+        .cloned()
+        .unwrap();
+
+    let port = free_port();
+    let cfg = live_config(dir.path(), &bridge, port);
+    let results = dir.path().join("results.mcap");
+    let jsonl = dir.path().join("events.jsonl");
+    let mut agent = Agent(Some(
+        Command::new(BIN)
+            .args(["--log", "info", "run", "--format", "jsonl", "--config"])
+            .arg(&cfg)
+            .arg("--output")
+            .arg(&jsonl)
+            .arg("--results")
+            .arg(&results)
+            .current_dir(ROOT)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    ));
+    let child = agent.0.as_mut().unwrap();
+    wait_listening(port, child, Duration::from_secs(20));
+
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let py = Command::new("timeout")
+        .args([
+            "120",
+            "python3",
+            "tests/python/live_publish.py",
+            "--endpoint",
+        ])
+        .arg(&endpoint)
+        .args([
+            "--bridge",
+            &bridge.id,
+            "--speed",
+            "20",
+            "--expect",
+            "4",
+            "--timeout",
+            "90",
+        ])
+        .arg("--mcap")
+        .arg(&rec)
+        .current_dir(ROOT)
+        .output()
+        .unwrap();
+    assert!(
+        py.status.success(),
+        "live_publish.py failed ({:?}):\n{}",
+        py.status.code(),
+        String::from_utf8_lossy(&py.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&py.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&py.stdout)));
+    eprintln!("live summary: {summary:#}");
+
+    // Every vehicle's event, ids increasing.
+    let events = summary["events"].as_array().unwrap();
+    assert_eq!(events.len(), 4, "events: {events:#?}");
+    let ids: Vec<u64> = events
+        .iter()
+        .map(|e| e["event_id"].as_u64().unwrap())
+        .collect();
+    assert!(ids.windows(2).all(|w| w[0] < w[1]), "ids {ids:?}");
+    for e in events {
+        let d = e["daf"].as_f64().unwrap_or(f64::NAN);
+        assert!((0.9..1.6).contains(&d), "implausible DAF in {e}");
+    }
+    assert!(
+        summary["errors"].as_array().unwrap().is_empty(),
+        "{summary}"
+    );
+
+    // Status: sensible counters.
+    let st = &summary["status"];
+    assert_eq!(st["bridge"], bridge.id.as_str());
+    assert_eq!(st["state"], "running");
+    assert!(st["uptime_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(st["events_published"].as_u64(), Some(4));
+    assert_eq!(st["counters"]["events_emitted"].as_u64(), Some(4));
+    let published = &summary["published"];
+    for name in ["strain", "accel"] {
+        let s = &st["streams"][name];
+        assert_eq!(s["key"], format!("bridge/{}/midspan/{name}", bridge.id));
+        assert_eq!(s["queued"], published[name], "{name}: {s}");
+        assert_eq!(s["batches_processed"], published[name], "{name}: {s}");
+        assert_eq!(s["dropped_full"].as_u64(), Some(0), "{name}: {s}");
+        assert_eq!(s["decode_errors"].as_u64(), Some(0), "{name}: {s}");
+        assert!(s["last_sample_time_ns"].as_u64().unwrap() > 0, "{s}");
+    }
+    let n_strain = st["counters"]["strain_samples_in"].as_u64().unwrap();
+    assert!(n_strain > 0 && st["counters"]["accel_samples_in"].as_u64().unwrap() > 0);
+    assert_eq!(st["last_event"]["event_id"].as_u64(), ids.last().copied());
+    let lat = &st["latency"];
+    assert_eq!(lat["count"].as_u64(), Some(4), "{lat}");
+    let (p50, p99) = (
+        lat["p50_ms"].as_f64().unwrap(),
+        lat["p99_ms"].as_f64().unwrap(),
+    );
+    assert!(p50 > 0.0 && p50 <= p99, "{lat}");
+    eprintln!(
+        "LIVE LATENCY (batch received → event published), loopback, {} events: p50 {p50:.3} ms, p99 {p99:.3} ms, max {:.3} ms; {} batches published in {:.2} s",
+        lat["count"],
+        lat["max_ms"].as_f64().unwrap(),
+        published["strain"].as_u64().unwrap() + published["accel"].as_u64().unwrap(),
+        summary["publish_s"].as_f64().unwrap()
+    );
+
+    // SIGINT: clean exit 0, results valid.
+    let child = agent.0.as_mut().unwrap();
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let exit = wait_exit(child, Duration::from_secs(20));
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    agent.0 = None;
+    assert_eq!(exit.code(), Some(0), "daf run exit {exit}:\n{err}");
+
+    let mut reader = RecordingReader::open(&results).unwrap();
+    assert_eq!(
+        reader.bridge().map(|b| b.id.clone()),
+        Some(bridge.id.clone())
+    );
+    let topic = keys::topic(&keys::events(&bridge.id));
+    let mut from_file = Vec::new();
+    for item in reader.by_ref() {
+        let item = item.unwrap();
+        if item.topic == topic {
+            let Payload::Json(v) = item.payload else {
+                panic!("event not JSON")
+            };
+            let e: Event = serde_json::from_value(v).unwrap();
+            from_file.push(e.event_id);
+        }
+    }
+    assert_eq!(from_file, ids, "results MCAP events");
+    let lines = std::fs::read_to_string(&jsonl).unwrap();
+    assert_eq!(
+        lines
+            .lines()
+            .filter(|l| l.contains("\"type\":\"event\""))
+            .count(),
+        4
+    );
+}
+
+#[test]
+fn live_config_without_bridge_values_exits_2_naming_the_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.toml");
+    std::fs::write(
+        &p,
+        "[bridge]\nspan_m = 30.0\n[zenoh]\nlisten = [\"tcp/127.0.0.1:1\"]\n",
+    )
+    .unwrap();
+    let o = Command::new(BIN)
+        .args(["run", "--config"])
+        .arg(&p)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    for key in [
+        "bridge.ei_nm2",
+        "bridge.fn_hz",
+        "bridge.gauge_c_m",
+        "zenoh.bridge_id",
+    ] {
+        assert!(
+            err.contains(&format!("{key} is required")),
+            "{key} in {err}"
+        );
+    }
+}

@@ -1,0 +1,148 @@
+#!/usr/bin/env python3
+"""Drive a running `daf run` over Zenoh from the independent Python client (eclipse-zenoh).
+
+Usage: live_publish.py --endpoint tcp/127.0.0.1:PORT --bridge ID --mcap FILE
+                       [--speed 20] [--expect N] [--timeout 60]
+
+It opens a Zenoh session in client mode to ENDPOINT (multicast scouting off), subscribes to
+``bridge/{ID}/daf/events`` and ``.../alerts`` with FIFO channel handlers, waits until the
+status queryable answers (so the agent's declarations have reached us), then publishes the
+recording's strain and accel sample batches (read with the ``mcap`` package, in log-time
+order, i.e. interleaved by time) on ``bridge/{ID}/midspan/strain|accel`` with encoding
+``application/json``, paced at SPEED times real time. It then waits until EXPECT events
+arrived (or TIMEOUT s), queries ``bridge/{ID}/daf/status`` and prints one JSON object:
+
+    {"published": {"strain": n, "accel": n}, "publish_s": s,
+     "events": [{"event_id", "daf", "peak_time_ns", "flags"}...], "alerts": [...],
+     "status": {...} | null, "errors": [...]}
+
+Exit 0 when it could talk to the agent (the caller judges the content), 2 on usage or
+connection errors.
+"""
+
+import argparse
+import json
+import sys
+import time
+
+import zenoh
+from mcap.reader import make_reader
+
+
+def batches(path, bridge):
+    """(log_time_ns, key, payload bytes) of the sample batches, in log-time order."""
+    topics = {
+        f"/bridge/{bridge}/midspan/strain": f"bridge/{bridge}/midspan/strain",
+        f"/bridge/{bridge}/midspan/accel": f"bridge/{bridge}/midspan/accel",
+    }
+    out = []
+    with open(path, "rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages(
+            topics=list(topics), log_time_order=True
+        ):
+            out.append((message.log_time, topics[channel.topic], bytes(message.data)))
+    out.sort(key=lambda m: m[0])
+    return out
+
+
+def query_status(session, key, timeout):
+    for reply in session.get(key, timeout=timeout):
+        if reply.ok is not None:
+            return json.loads(reply.ok.payload.to_string())
+    return None
+
+
+def drain(sub, into):
+    while True:
+        s = sub.try_recv()
+        if s is None:
+            return
+        into.append(json.loads(s.payload.to_string()))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--endpoint", required=True)
+    ap.add_argument("--bridge", required=True)
+    ap.add_argument("--mcap", required=True)
+    ap.add_argument("--speed", type=float, default=20.0)
+    ap.add_argument("--expect", type=int, default=0)
+    ap.add_argument("--timeout", type=float, default=60.0)
+    a = ap.parse_args()
+
+    msgs = batches(a.mcap, a.bridge)
+    if not msgs:
+        print(f"no sample batches for bridge {a.bridge} in {a.mcap}", file=sys.stderr)
+        return 2
+    conf = zenoh.Config.from_json5(
+        json.dumps(
+            {
+                "mode": "client",
+                "connect": {"endpoints": [a.endpoint]},
+                "scouting": {"multicast": {"enabled": False}},
+            }
+        )
+    )
+    errors = []
+    events, alerts = [], []
+    status_key = f"bridge/{a.bridge}/daf/status"
+    deadline = time.monotonic() + a.timeout
+    with zenoh.open(conf) as s:
+        ev_sub = s.declare_subscriber(f"bridge/{a.bridge}/daf/events", zenoh.handlers.FifoChannel(4096))
+        al_sub = s.declare_subscriber(f"bridge/{a.bridge}/daf/alerts", zenoh.handlers.FifoChannel(4096))
+        # The agent answers once our session and its declarations are connected.
+        first = None
+        while first is None and time.monotonic() < deadline:
+            first = query_status(s, status_key, 1.0)
+        if first is None:
+            print("the status queryable never answered", file=sys.stderr)
+            return 2
+        time.sleep(0.3)
+        pubs = {
+            key: s.declare_publisher(key, encoding=zenoh.Encoding.APPLICATION_JSON)
+            for key in {m[1] for m in msgs}
+        }
+        counts = {"strain": 0, "accel": 0}
+        t_rec0 = msgs[0][0]
+        t_wall0 = time.monotonic()
+        for log_time, key, data in msgs:
+            due = t_wall0 + (log_time - t_rec0) / 1e9 / a.speed
+            delay = due - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            pubs[key].put(data)
+            counts[key.rsplit("/", 1)[1]] += 1
+        publish_s = time.monotonic() - t_wall0
+        while len(events) < a.expect and time.monotonic() < deadline:
+            s_ = ev_sub.try_recv()
+            if s_ is None:
+                time.sleep(0.01)
+                continue
+            events.append(json.loads(s_.payload.to_string()))
+        drain(ev_sub, events)
+        drain(al_sub, alerts)
+        status = query_status(s, status_key, 2.0)
+        if status is None:
+            errors.append("no status reply after publishing")
+    summary = {
+        "published": counts,
+        "publish_s": publish_s,
+        "events": [
+            {
+                "event_id": e["event_id"],
+                "daf": e["daf"],
+                "peak_time_ns": e["peak_time_ns"],
+                "flags": e["flags"],
+            }
+            for e in events
+        ],
+        "alerts": alerts,
+        "status": status,
+        "errors": errors,
+    }
+    print(json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
