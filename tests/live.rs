@@ -101,94 +101,119 @@ fn wait_exit(agent: &mut Child, limit: Duration) -> std::process::ExitStatus {
     }
 }
 
+/// A running `daf run` on a fresh simulated recording.
+struct Live {
+    agent: Agent,
+    dir: tempfile::TempDir,
+    rec: PathBuf,
+    bridge: BridgeInfo,
+    port: u16,
+}
+
+impl Live {
+    fn start(vehicles: u32, seed: u64) -> Live {
+        let dir = tempfile::tempdir().unwrap();
+        let rec = dir.path().join("bd7.mcap");
+        let o = Command::new(BIN)
+            .args(["simulate", "--bridge", "25", "--fleet", "bd7", "--vehicles"])
+            .arg(vehicles.to_string())
+            .args(["--noise", "none", "--seed"])
+            .arg(seed.to_string())
+            .arg("--out")
+            .arg(&rec)
+            .current_dir(ROOT)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "simulate: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let bridge = RecordingReader::open(&rec)
+            .unwrap()
+            .bridge()
+            .cloned()
+            .unwrap();
+        let port = free_port();
+        let cfg = live_config(dir.path(), &bridge, port);
+        let mut child = Command::new(BIN)
+            .args(["--log", "info", "run", "--format", "jsonl", "--config"])
+            .arg(&cfg)
+            .arg("--output")
+            .arg(dir.path().join("events.jsonl"))
+            .arg("--results")
+            .arg(dir.path().join("results.mcap"))
+            .current_dir(ROOT)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        wait_listening(port, &mut child, Duration::from_secs(20));
+        Live {
+            agent: Agent(Some(child)),
+            dir,
+            rec,
+            bridge,
+            port,
+        }
+    }
+
+    /// Runs `live_publish.py` with `extra` arguments; its JSON summary.
+    fn python(&self, extra: &[&str]) -> serde_json::Value {
+        let py = Command::new("timeout")
+            .args([
+                "120",
+                "python3",
+                "tests/python/live_publish.py",
+                "--endpoint",
+            ])
+            .arg(format!("tcp/127.0.0.1:{}", self.port))
+            .args(["--bridge", &self.bridge.id, "--timeout", "90", "--mcap"])
+            .arg(&self.rec)
+            .args(extra)
+            .current_dir(ROOT)
+            .output()
+            .unwrap();
+        assert!(
+            py.status.success(),
+            "live_publish.py failed ({:?}):\n{}",
+            py.status.code(),
+            String::from_utf8_lossy(&py.stderr)
+        );
+        serde_json::from_slice(&py.stdout)
+            .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&py.stdout)))
+    }
+
+    /// SIGINT; the exit status and stderr.
+    fn stop(&mut self) -> (std::process::ExitStatus, String) {
+        let child = self.agent.0.as_mut().unwrap();
+        let st = Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(st.success());
+        let exit = wait_exit(child, Duration::from_secs(20));
+        let mut err = String::new();
+        child
+            .stderr
+            .take()
+            .unwrap()
+            .read_to_string(&mut err)
+            .unwrap();
+        self.agent.0 = None;
+        (exit, err)
+    }
+}
+
 #[test]
 fn live_python_client_gets_every_event_and_status_then_sigint_is_clean() {
     if !python_ready() {
         return;
     }
-    let dir = tempfile::tempdir().unwrap();
-    let rec = dir.path().join("bd7.mcap");
-    let o = Command::new(BIN)
-        .args([
-            "simulate",
-            "--bridge",
-            "25",
-            "--fleet",
-            "bd7",
-            "--vehicles",
-            "4",
-        ])
-        .args(["--noise", "none", "--seed", "9", "--out"])
-        .arg(&rec)
-        .current_dir(ROOT)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "simulate: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let bridge = RecordingReader::open(&rec)
-        .unwrap()
-        .bridge()
-        .cloned()
-        .unwrap();
-
-    let port = free_port();
-    let cfg = live_config(dir.path(), &bridge, port);
-    let results = dir.path().join("results.mcap");
-    let jsonl = dir.path().join("events.jsonl");
-    let mut agent = Agent(Some(
-        Command::new(BIN)
-            .args(["--log", "info", "run", "--format", "jsonl", "--config"])
-            .arg(&cfg)
-            .arg("--output")
-            .arg(&jsonl)
-            .arg("--results")
-            .arg(&results)
-            .current_dir(ROOT)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    ));
-    let child = agent.0.as_mut().unwrap();
-    wait_listening(port, child, Duration::from_secs(20));
-
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let py = Command::new("timeout")
-        .args([
-            "120",
-            "python3",
-            "tests/python/live_publish.py",
-            "--endpoint",
-        ])
-        .arg(&endpoint)
-        .args([
-            "--bridge",
-            &bridge.id,
-            "--speed",
-            "20",
-            "--expect",
-            "4",
-            "--timeout",
-            "90",
-        ])
-        .arg("--mcap")
-        .arg(&rec)
-        .current_dir(ROOT)
-        .output()
-        .unwrap();
-    assert!(
-        py.status.success(),
-        "live_publish.py failed ({:?}):\n{}",
-        py.status.code(),
-        String::from_utf8_lossy(&py.stderr)
-    );
-    let summary: serde_json::Value = serde_json::from_slice(&py.stdout)
-        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&py.stdout)));
+    let mut live = Live::start(4, 9);
+    let bridge = live.bridge.clone();
+    let summary = live.python(&["--speed", "20", "--expect", "4"]);
     eprintln!("live summary: {summary:#}");
-
     // Every vehicle's event, ids increasing.
     let events = summary["events"].as_array().unwrap();
     assert_eq!(events.len(), 4, "events: {events:#?}");
@@ -242,22 +267,10 @@ fn live_python_client_gets_every_event_and_status_then_sigint_is_clean() {
     );
 
     // SIGINT: clean exit 0, results valid.
-    let child = agent.0.as_mut().unwrap();
-    let st = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let exit = wait_exit(child, Duration::from_secs(20));
-    let mut err = String::new();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
-    agent.0 = None;
+    let (exit, err) = live.stop();
     assert_eq!(exit.code(), Some(0), "daf run exit {exit}:\n{err}");
+    let results = live.dir.path().join("results.mcap");
+    let jsonl = live.dir.path().join("events.jsonl");
 
     let mut reader = RecordingReader::open(&results).unwrap();
     assert_eq!(
@@ -285,6 +298,52 @@ fn live_python_client_gets_every_event_and_status_then_sigint_is_clean() {
             .count(),
         4
     );
+}
+
+#[test]
+fn live_bad_payloads_are_counted_per_key_alerted_and_exit_1() {
+    if !python_ready() {
+        return;
+    }
+    let mut live = Live::start(1, 3);
+    let summary = live.python(&[
+        "--speed",
+        "50",
+        "--bad",
+        "3",
+        "--limit",
+        "40",
+        "--expect-alerts",
+        "1",
+    ]);
+    let st = &summary["status"];
+    for (name, what) in [
+        ("strain", "not a JSON sample batch"),
+        ("accel", "encoding text/plain"),
+    ] {
+        let s = &st["streams"][name];
+        assert_eq!(s["decode_errors"].as_u64(), Some(3), "{name}: {s}");
+        let last = s["last_decode_error"].as_str().unwrap();
+        assert!(
+            last.starts_with(&format!("bridge/{}/midspan/{name}: ", live.bridge.id))
+                && last.contains(what),
+            "{last}"
+        );
+        assert_eq!(s["queued"].as_u64(), Some(20), "{name}: {s}");
+    }
+    let alerts = summary["alerts"].as_array().unwrap();
+    assert!(
+        alerts.iter().any(|a| a["kind"] == "fault"
+            && a["message"]
+                .as_str()
+                .unwrap()
+                .contains("6 payloads not decoded")),
+        "{alerts:#?}"
+    );
+    let (exit, err) = live.stop();
+    assert_eq!(exit.code(), Some(1), "{err}");
+    assert!(err.contains("payloads not decoded"), "{err}");
+    RecordingReader::open(live.dir.path().join("results.mcap")).unwrap();
 }
 
 #[test]

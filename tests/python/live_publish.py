@@ -3,14 +3,16 @@
 
 Usage: live_publish.py --endpoint tcp/127.0.0.1:PORT --bridge ID --mcap FILE
                        [--speed 20] [--expect N] [--timeout 60]
+                       [--bad N] [--limit N] [--expect-alerts N]
 
 It opens a Zenoh session in client mode to ENDPOINT (multicast scouting off), subscribes to
 ``bridge/{ID}/daf/events`` and ``.../alerts`` with FIFO channel handlers, waits until the
 status queryable answers (so the agent's declarations have reached us), then publishes the
 recording's strain and accel sample batches (read with the ``mcap`` package, in log-time
 order, i.e. interleaved by time) on ``bridge/{ID}/midspan/strain|accel`` with encoding
-``application/json``, paced at SPEED times real time. It then waits until EXPECT events
-arrived (or TIMEOUT s), queries ``bridge/{ID}/daf/status`` and prints one JSON object:
+``application/json``, paced at SPEED times real time (with ``--bad N``, N undecodable
+payloads per stream first; with ``--limit N`` only the first N batches). It then waits until EXPECT events
+arrived (and EXPECT_ALERTS alerts; or TIMEOUT s), queries ``bridge/{ID}/daf/status`` and prints one JSON object:
 
     {"published": {"strain": n, "accel": n}, "publish_s": s,
      "events": [{"event_id", "daf", "peak_time_ns", "flags"}...], "alerts": [...],
@@ -68,9 +70,14 @@ def main():
     ap.add_argument("--speed", type=float, default=20.0)
     ap.add_argument("--expect", type=int, default=0)
     ap.add_argument("--timeout", type=float, default=60.0)
+    ap.add_argument("--bad", type=int, default=0, help="first publish N undecodable payloads per stream")
+    ap.add_argument("--limit", type=int, default=0, help="publish only the first N batches")
+    ap.add_argument("--expect-alerts", type=int, default=0)
     a = ap.parse_args()
 
     msgs = batches(a.mcap, a.bridge)
+    if a.limit:
+        msgs = msgs[: a.limit]
     if not msgs:
         print(f"no sample batches for bridge {a.bridge} in {a.mcap}", file=sys.stderr)
         return 2
@@ -103,6 +110,14 @@ def main():
             for key in {m[1] for m in msgs}
         }
         counts = {"strain": 0, "accel": 0}
+        for _ in range(a.bad):
+            # Not JSON at all, on the strain key; JSON but in a text/plain encoding on accel.
+            s.put(f"bridge/{a.bridge}/midspan/strain", b"{not json", encoding=zenoh.Encoding.APPLICATION_JSON)
+            s.put(
+                f"bridge/{a.bridge}/midspan/accel",
+                json.dumps({"t0_ns": 1, "period_ns": 1, "values": [0.0]}),
+                encoding=zenoh.Encoding.TEXT_PLAIN,
+            )
         t_rec0 = msgs[0][0]
         t_wall0 = time.monotonic()
         for log_time, key, data in msgs:
@@ -113,12 +128,10 @@ def main():
             pubs[key].put(data)
             counts[key.rsplit("/", 1)[1]] += 1
         publish_s = time.monotonic() - t_wall0
-        while len(events) < a.expect and time.monotonic() < deadline:
-            s_ = ev_sub.try_recv()
-            if s_ is None:
-                time.sleep(0.01)
-                continue
-            events.append(json.loads(s_.payload.to_string()))
+        while (len(events) < a.expect or len(alerts) < a.expect_alerts) and time.monotonic() < deadline:
+            drain(ev_sub, events)
+            drain(al_sub, alerts)
+            time.sleep(0.01)
         drain(ev_sub, events)
         drain(al_sub, alerts)
         status = query_status(s, status_key, 2.0)
