@@ -72,6 +72,23 @@ pub fn run(args: Args) -> Result<(), Failure> {
     for (s, r, n) in fit::per_bridge_correlation(&rows) {
         println!("  {s:>4} m  r = {r:.2}  ({n} crossings)");
     }
+    println!("mean DAF by GVM (5 t bins centred on the value; Table 7.1):");
+    let mut bins: std::collections::BTreeMap<i64, (f64, usize)> = Default::default();
+    for r in &rows {
+        let e = bins
+            .entry(((r.gvm_t + 2.5) / 5.0).floor() as i64 * 5)
+            .or_default();
+        e.0 += r.daf;
+        e.1 += 1;
+    }
+    for (g, (sum, n)) in &bins {
+        println!("  {g:>3} t  {:.4}  ({n} crossings)", sum / *n as f64);
+    }
+    println!(
+        "  all    {:.4}  ({} crossings)",
+        rows.iter().map(|r| r.daf).sum::<f64>() / rows.len().max(1) as f64,
+        rows.len()
+    );
     if !args.cross.is_empty() {
         println!("this signature on other traffic (RMSE / bias of the dynamic moment, kN·m):");
         println!(
