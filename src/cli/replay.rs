@@ -28,21 +28,80 @@ pub struct Args {
     /// Agent configuration (TOML); defaults apply without it.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Where the results go.
+    #[command(flatten)]
+    pub output: OutputArgs,
+    /// No truth column in the table (simulated recordings carry ground truth).
+    #[arg(long)]
+    pub no_truth: bool,
+}
+
+/// The local outputs shared by `daf replay` and `daf run`.
+#[derive(Debug, clap::Args)]
+pub struct OutputArgs {
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
     pub format: Format,
     /// Write the table/JSON lines to this file instead of stdout.
     #[arg(long)]
     pub output: Option<PathBuf>,
-    /// Also write events and alerts to a results MCAP.
+    /// Also write events and alerts to a results MCAP (valid after SIGINT/SIGTERM too).
     #[arg(long)]
     pub results: Option<PathBuf>,
     /// No summary on stderr.
     #[arg(long)]
     pub quiet: bool,
-    /// No truth column in the table (simulated recordings carry ground truth).
-    #[arg(long)]
-    pub no_truth: bool,
+}
+
+impl OutputArgs {
+    /// The table or JSON-lines sink, then the results MCAP when asked for (its bridge from
+    /// `bridge`, called only then). `line_buffered` flushes every line (live use).
+    pub fn sinks(
+        &self,
+        truth_column: bool,
+        line_buffered: bool,
+        bridge: impl FnOnce() -> Result<crate::signal::BridgeInfo, Failure>,
+    ) -> Result<Vec<Box<dyn Sink>>, Failure> {
+        let out: Box<dyn Write> = match &self.output {
+            Some(p) => {
+                let f = std::fs::File::create(p)
+                    .with_context(|| format!("{}: cannot create", p.display()))
+                    .map_err(Failure::config)?;
+                if line_buffered {
+                    Box::new(std::io::LineWriter::new(f))
+                } else {
+                    Box::new(std::io::BufWriter::new(f))
+                }
+            }
+            None if line_buffered => Box::new(std::io::stdout()),
+            None => Box::new(std::io::stdout().lock()),
+        };
+        let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+        match self.format {
+            Format::Table => sinks.push(Box::new(TableSink::new(out, truth_column))),
+            Format::Jsonl => sinks.push(Box::new(JsonlSink::new(out))),
+        }
+        if let Some(p) = &self.results {
+            let b = bridge()?;
+            sinks.push(Box::new(
+                McapSink::create(p, &b)
+                    .with_context(|| format!("{}: cannot create results file", p.display()))
+                    .map_err(Failure::config)?,
+            ));
+        }
+        Ok(sinks)
+    }
+}
+
+/// Finish every sink (each is tried); the first error, if any.
+pub fn finish_sinks(sinks: Vec<Box<dyn Sink>>) -> Option<crate::agent::sink::SinkError> {
+    let mut first = None;
+    for s in sinks {
+        if let Err(e) = s.finish() {
+            first.get_or_insert(e);
+        }
+    }
+    first
 }
 
 /// Load and check an agent configuration; every error is listed.
@@ -81,40 +140,17 @@ fn failure(e: ReplayError) -> Failure {
 /// Run `daf replay`.
 pub fn run(args: Args) -> Result<(), Failure> {
     let cfg = load_config(args.config.as_deref())?;
-    let out: Box<dyn Write> = match &args.output {
-        Some(p) => Box::new(std::io::BufWriter::new(
-            std::fs::File::create(p)
-                .with_context(|| format!("{}: cannot create", p.display()))
-                .map_err(Failure::config)?,
-        )),
-        None => Box::new(std::io::stdout().lock()),
-    };
-    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
-    match args.format {
-        Format::Table => sinks.push(Box::new(TableSink::new(out, !args.no_truth))),
-        Format::Jsonl => sinks.push(Box::new(JsonlSink::new(out))),
-    }
-    if let Some(p) = &args.results {
-        // The bridge the results are computed for (WAV sidecar, MCAP metadata or config).
-        let bridge = resolve_bridge(&args.files, &cfg).map_err(failure)?;
-        sinks.push(Box::new(
-            McapSink::create(p, &bridge)
-                .with_context(|| format!("{}: cannot create results file", p.display()))
-                .map_err(Failure::config)?,
-        ));
-    }
+    // The bridge the results are computed for (WAV sidecar, MCAP metadata or config).
+    let mut sinks = args.output.sinks(!args.no_truth, false, || {
+        resolve_bridge(&args.files, &cfg).map_err(failure)
+    })?;
     let res = replay(&args.files, cfg, &mut sinks);
-    let mut finish_err = None;
-    for s in sinks {
-        if let Err(e) = s.finish() {
-            finish_err.get_or_insert(e);
-        }
-    }
+    let finish_err = finish_sinks(sinks);
     let outcome = res.map_err(failure)?;
     if let Some(e) = finish_err {
         return Err(Failure::input(anyhow::anyhow!("writing results: {e}")));
     }
-    if !args.quiet {
+    if !args.output.quiet {
         eprint!("{}", summary(&outcome));
     }
     if outcome.faults.is_empty() {

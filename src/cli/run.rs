@@ -6,12 +6,10 @@
 //! panics inside Zenoh); the signal handler turns SIGINT/SIGTERM into a `watch` that the
 //! agent takes as its shutdown future.
 
-use super::replay::{load_config, Format};
+use super::replay::{finish_sinks, load_config, OutputArgs};
 use super::Failure;
 use crate::agent::live::{self, LiveError};
-use crate::agent::sink::{JsonlSink, McapSink, Sink, TableSink};
 use anyhow::Context;
-use std::io::Write;
 use std::path::PathBuf;
 
 /// Arguments of `daf run`.
@@ -20,18 +18,9 @@ pub struct Args {
     /// Agent configuration (TOML) with `[zenoh].bridge_id` and a complete `[bridge]`.
     #[arg(long)]
     pub config: PathBuf,
-    /// Output format of the local results.
-    #[arg(long, value_enum, default_value = "table")]
-    pub format: Format,
-    /// Write the table/JSON lines to this file instead of stdout.
-    #[arg(long)]
-    pub output: Option<PathBuf>,
-    /// Also write events and alerts to a results MCAP (valid after SIGINT/SIGTERM).
-    #[arg(long)]
-    pub results: Option<PathBuf>,
-    /// No summary on stderr at exit.
-    #[arg(long)]
-    pub quiet: bool,
+    /// Where the local results go.
+    #[command(flatten)]
+    pub output: OutputArgs,
 }
 
 /// Resolves on the first SIGINT or SIGTERM.
@@ -75,26 +64,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
     let bridge = cfg.live_bridge().map_err(config_err)?;
     live::zenoh_config(&cfg.zenoh).map_err(Failure::config)?;
 
-    let out: Box<dyn Write> = match &args.output {
-        Some(p) => Box::new(std::io::LineWriter::new(
-            std::fs::File::create(p)
-                .with_context(|| format!("{}: cannot create", p.display()))
-                .map_err(Failure::config)?,
-        )),
-        None => Box::new(std::io::stdout()),
-    };
-    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
-    match args.format {
-        Format::Table => sinks.push(Box::new(TableSink::new(out, false))),
-        Format::Jsonl => sinks.push(Box::new(JsonlSink::new(out))),
-    }
-    if let Some(p) = &args.results {
-        sinks.push(Box::new(
-            McapSink::create(p, &bridge)
-                .with_context(|| format!("{}: cannot create results file", p.display()))
-                .map_err(Failure::config)?,
-        ));
-    }
+    let mut sinks = args.output.sinks(false, true, || Ok(bridge.clone()))?;
 
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -116,12 +86,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
         signals.abort();
         res
     });
-    let mut finish_err = None;
-    for s in sinks {
-        if let Err(e) = s.finish() {
-            finish_err.get_or_insert(e);
-        }
-    }
+    let finish_err = finish_sinks(sinks);
     rt.shutdown_timeout(std::time::Duration::from_secs(2));
     let outcome = match res {
         Ok(o) => o,
@@ -135,7 +100,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
     if let Some(e) = finish_err {
         return Err(Failure::input(anyhow::anyhow!("writing results: {e}")));
     }
-    if !args.quiet {
+    if !args.output.quiet {
         let l = &outcome.latency;
         let ms = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.3} ms"));
         eprintln!(
