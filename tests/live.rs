@@ -231,8 +231,15 @@ fn live_python_client_gets_every_event_and_status_then_sigint_is_clean() {
         "{summary}"
     );
 
+    assert_eq!(
+        summary["alive"],
+        serde_json::json!([format!("bridge/{}/daf/alive", bridge.id)]),
+        "liveliness token"
+    );
+
     // Status: sensible counters.
     let st = &summary["status"];
+    assert!(st["health"].is_array(), "status health: {st}");
     assert_eq!(st["bridge"], bridge.id.as_str());
     assert_eq!(st["state"], "running");
     assert!(st["uptime_s"].as_f64().unwrap() > 0.0);

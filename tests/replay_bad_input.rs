@@ -193,6 +193,8 @@ enum Edit {
     Drop,
     /// Keep it, then write this batch on the same sample channel.
     Then(SampleBatch),
+    /// Write this batch instead (same channel).
+    Replace(SampleBatch),
     /// Keep it, then write this JSON on a new channel of the same topic with another schema.
     ThenForeignJson(Value),
 }
@@ -223,6 +225,10 @@ fn rewrite(
                     w.add_sample_channel(*c, &bridge.id, 1e9 / b.period_ns as f64, "test")
                         .unwrap()
                 });
+                let b = match &e {
+                    Edit::Replace(nb) => nb,
+                    _ => b,
+                };
                 w.write_batch(id, b).unwrap();
                 id
             }
@@ -676,6 +682,90 @@ fn missing_accel_stream_is_a_fault_and_events_have_no_daf() {
         "{}",
         r.stderr
     );
+}
+
+/// The `stream_health` alerts of a replay.
+fn health_alerts(r: &Run) -> Vec<String> {
+    r.alerts
+        .iter()
+        .filter(|a| a["kind"] == "stream_health")
+        .map(|a| a["message"].as_str().unwrap().to_string())
+        .collect()
+}
+
+/// A sensor that goes silent, or sticks, part-way through a recording raises exactly one
+/// stream-health alert (debounced, `agent::health`), loses no vehicle, and leaves the events
+/// outside the fault as they were; the intact recording raises none.
+#[test]
+fn silent_or_stuck_accelerometer_is_one_alert_and_loses_no_vehicle() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = simulate(dir.path(), "full", 7, false);
+    let intact = replay_jsonl(&[&full], &[]);
+    assert_eq!(intact.code, 0, "{}", intact.stderr);
+    assert_eq!(health_alerts(&intact), Vec::<String>::new());
+    let (_, items) = items(&full);
+    let t: Vec<u64> = items
+        .iter()
+        .filter_map(|it| match &it.payload {
+            Payload::Batch(Channel::Accel, b) => Some(b.t0_ns),
+            _ => None,
+        })
+        .collect();
+    let (t0, t1) = (t[0], *t.last().unwrap());
+    // The fault covers 25–60 % of the recording (> 15 s: longer than the silent/stuck limits).
+    let (f0, f1) = (t0 + (t1 - t0) / 4, t0 + (t1 - t0) * 6 / 10);
+    assert!(
+        f1 - f0 > 15_000_000_000,
+        "recording too short: {} s",
+        (t1 - t0) / 1_000_000_000
+    );
+    let in_fault = |e: &Value| (f0..f1).contains(&e["peak_time_ns"].as_u64().unwrap());
+    for (name, stuck) in [("silent", false), ("stuck", true)] {
+        let bad = dir.path().join(format!("{name}.mcap"));
+        rewrite(&full, &bad, |it| match &it.payload {
+            Payload::Batch(Channel::Accel, b) if (f0..f1).contains(&b.t0_ns) => {
+                if stuck {
+                    Edit::Replace(SampleBatch {
+                        values: vec![0.004; b.values.len()],
+                        ..b.clone()
+                    })
+                } else {
+                    Edit::Drop
+                }
+            }
+            _ => Edit::Keep,
+        });
+        let r = replay_jsonl(&[&bad], &[]);
+        assert_eq!(r.code, 0, "{name}: {}", r.stderr);
+        let h = health_alerts(&r);
+        assert_eq!(h.len(), 1, "{name}: {h:?}");
+        let want = format!("accel sensor_{name}");
+        assert!(h[0].starts_with(&want), "{name}: {h:?}");
+        let at = r
+            .alerts
+            .iter()
+            .find(|a| a["kind"] == "stream_health")
+            .unwrap()["time_ns"]
+            .as_u64()
+            .unwrap();
+        assert!(
+            (f0..f1 + 1_000_000_000).contains(&at),
+            "{name}: alert at {at}, fault {f0}..{f1}"
+        );
+        assert_eq!(
+            r.events.len(),
+            intact.events.len(),
+            "{name}: a vehicle was lost"
+        );
+        let mut outside = 0;
+        for (e, i) in r.events.iter().zip(&intact.events) {
+            if !in_fault(i) && !in_fault(e) && i["end_time_ns"].as_u64().unwrap() < f0 {
+                assert_eq!(e["daf"], i["daf"], "{name}: event before the fault changed");
+                outside += 1;
+            }
+        }
+        assert!(outside > 0, "{name}: no event before the fault to compare");
+    }
 }
 
 /// Overwrites sample `k` of a 32-bit float WAV file.

@@ -31,6 +31,8 @@ pub struct AgentConfig {
     pub pipeline: PipelineConfig,
     /// The live edge of `daf run`: Zenoh session, keys and intake queue (unused by replay).
     pub zenoh: ZenohConfig,
+    /// Stream-health checks ([`crate::agent::health`]).
+    pub health: crate::agent::health::HealthConfig,
 }
 
 /// Values that replace the recording's `bridge` metadata when set.
@@ -738,6 +740,7 @@ impl AgentConfig {
                 c.fail("zenoh.queue_capacity", ">= 1", "0".into());
             }
         }
+        c.0.extend(self.health.validate());
 
         if c.0.is_empty() {
             Ok(())

@@ -448,6 +448,8 @@ pub struct Status {
     pub latency: LatencyStats,
     /// The latest rejected samples, with their place.
     pub recent_rejections: Vec<String>,
+    /// Stream-health conditions active now (see [`crate::agent::health`]).
+    pub health: Vec<crate::agent::health::ActiveCondition>,
     /// DAF above which an event is an alert.
     pub alert_threshold_daf: f64,
 }
@@ -544,9 +546,19 @@ impl Agent<'_> {
             Channel::Accel => 1,
         };
         self.health[k].record(&r.batch, r.at);
-        let events = self.pipeline.push(r.channel, &r.batch);
+        // The arrival on the wall clock (the health checks' agent clock).
+        let arrival_ns = now_ns().saturating_sub(r.at.elapsed().as_nanos() as u64);
+        let events = self.pipeline.push_at(r.channel, &r.batch, arrival_ns);
         for e in events {
             self.publish(e, Some(r.at)).await;
+        }
+        self.health_alerts().await;
+    }
+
+    /// Publishes the stream-health alerts raised since the last call.
+    async fn health_alerts(&mut self) {
+        for a in self.pipeline.take_health_alerts() {
+            self.alert(a).await;
         }
     }
 
@@ -724,6 +736,7 @@ impl Agent<'_> {
                 .recent_rejections()
                 .map(|e| e.to_string())
                 .collect(),
+            health: self.pipeline.health_conditions(),
             alert_threshold_daf: self.pipeline.alert_threshold_daf(),
         }
     }
@@ -777,6 +790,14 @@ pub async fn run(
         .declare_queryable(keys::status(&id))
         .await
         .map_err(zerr(format!("declare the queryable {}", keys::status(&id))))?;
+    let token = session
+        .liveliness()
+        .declare_token(keys::alive(&id))
+        .await
+        .map_err(zerr(format!(
+            "declare the liveliness token {}",
+            keys::alive(&id)
+        )))?;
     let mut subscribers = Vec::new();
     for (channel, key) in [
         (Channel::Strain, keys::strain(&id)),
@@ -834,7 +855,11 @@ pub async fn run(
                     queries_open = false;
                 }
             },
-            _ = tick.tick() => agent.check_faults().await,
+            _ = tick.tick() => {
+                agent.check_faults().await;
+                agent.pipeline.tick(now_ns());
+                agent.health_alerts().await;
+            }
         }
     }
 
@@ -869,6 +894,9 @@ pub async fn run(
     let sink_error = agent.sink_error.take();
     drop(agent);
     drop(status_q);
+    if let Err(e) = token.undeclare().await {
+        tracing::warn!(error = %e, "undeclare the liveliness token");
+    }
     if let Err(e) = session.close().await {
         tracing::warn!(error = %e, "closing the zenoh session");
     }

@@ -19,6 +19,7 @@ use super::align::{AccelHistory, AlignError};
 use super::config::{AgentConfig, ConfigError};
 use super::detect::{DetectError, DetectedEvent, Detector};
 use super::estimate::Estimator;
+use super::health::{ActiveCondition, HealthMonitor};
 use super::{s_to_ns, Flag};
 use crate::signal::{Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch};
 use serde::Serialize;
@@ -131,6 +132,7 @@ pub struct Pipeline {
     next_event_id: u64,
     counters: Counters,
     recent: VecDeque<PipelineError>,
+    health: HealthMonitor,
 }
 
 impl Pipeline {
@@ -163,6 +165,12 @@ impl Pipeline {
             next_event_id: cfg.pipeline.first_event_id,
             counters: Counters::default(),
             recent: VecDeque::new(),
+            health: HealthMonitor::new(
+                cfg.health.clone(),
+                &bridge.id,
+                cfg.detector.saturation_limit_ue,
+                cfg.align.accel_clock_offset_ns,
+            ),
             bridge,
         })
     }
@@ -198,9 +206,53 @@ impl Pipeline {
         self.pending.len()
     }
 
+    /// Stream-health alerts raised since the last call (one per fault, see
+    /// [`crate::agent::health`]).
+    pub fn take_health_alerts(&mut self) -> Vec<Alert> {
+        self.health.take_alerts()
+    }
+
+    /// Stream-health conditions active now.
+    pub fn health_conditions(&self) -> Vec<ActiveCondition> {
+        self.health.active()
+    }
+
+    /// Judges silent streams at `now_ns` on the agent's clock (see
+    /// [`HealthMonitor::tick`]).
+    pub fn tick(&mut self, now_ns: u64) {
+        self.health.tick(now_ns);
+    }
+
+    /// [`Self::push`] for a batch that arrived at `arrival_ns` on the agent's clock (live:
+    /// wall-clock receipt; replay: the log time). Health judges silence and clock
+    /// divergence on that clock.
+    pub fn push_at(
+        &mut self,
+        channel: Channel,
+        batch: &SampleBatch,
+        arrival_ns: u64,
+    ) -> Vec<Event> {
+        let events = self.push_inner(channel, batch);
+        let baseline = match channel {
+            Channel::Strain => self.detector.baseline_ue(),
+            Channel::Accel => None,
+        };
+        self.health.observe(channel, batch, arrival_ns, baseline);
+        events
+    }
+
     /// Feeds one batch; returns the events completed whose acceleration is available
-    /// (or given up on, see the module doc).
+    /// (or given up on, see the module doc). Its arrival is taken as its last sample's time.
     pub fn push(&mut self, channel: Channel, batch: &SampleBatch) -> Vec<Event> {
+        let end = batch.values.len().checked_sub(1).map_or(batch.t0_ns, |l| {
+            batch
+                .t0_ns
+                .saturating_add(batch.period_ns.saturating_mul(l as u64))
+        });
+        self.push_at(channel, batch, end)
+    }
+
+    fn push_inner(&mut self, channel: Channel, batch: &SampleBatch) -> Vec<Event> {
         let n = batch.values.len() as u64;
         match channel {
             Channel::Strain => {

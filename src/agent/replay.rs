@@ -69,7 +69,8 @@ enum Source {
 }
 
 enum Item {
-    Batch(Channel, SampleBatch),
+    /// A batch with its MCAP log time (none from WAV).
+    Batch(Channel, SampleBatch, Option<u64>),
     Truth(Truth),
     Skip,
 }
@@ -121,7 +122,7 @@ impl Source {
         match self {
             Source::Mcap(r) => r.next().map(|res| {
                 res.map(|it| match it.payload {
-                    Payload::Batch(c, b) => Item::Batch(c, b),
+                    Payload::Batch(c, b) => Item::Batch(c, b, Some(it.log_time_ns)),
                     Payload::Truth(t) => Item::Truth(t),
                     Payload::Json(_) => Item::Skip,
                 })
@@ -148,12 +149,12 @@ impl Source {
                     strain
                         .as_mut()?
                         .next()
-                        .map(|r| r.map(|b| Item::Batch(Channel::Strain, b)))
+                        .map(|r| r.map(|b| Item::Batch(Channel::Strain, b, None)))
                 } else {
                     accel
                         .as_mut()?
                         .next()
-                        .map(|r| r.map(|b| Item::Batch(Channel::Accel, b)))
+                        .map(|r| r.map(|b| Item::Batch(Channel::Accel, b, None)))
                 }
             }
         }
@@ -285,10 +286,22 @@ pub fn replay(
         let mut damaged = false;
         while let Some(item) = source.next_item() {
             match item {
-                Ok(Item::Batch(ch, b)) => {
+                Ok(Item::Batch(ch, b, log_ns)) => {
                     last_ns = last_ns.max(b.t0_ns);
-                    let ev = pipeline.push(ch, &b);
+                    // The agent's clock is the log time; where a file logs the batch start
+                    // (`log_time = t0`), the batch end.
+                    let end_ns = b.values.len().checked_sub(1).map_or(b.t0_ns, |l| {
+                        b.t0_ns.saturating_add(b.period_ns.saturating_mul(l as u64))
+                    });
+                    let arrival_ns = log_ns.map_or(end_ns, |t| t.max(end_ns));
+                    let ev = pipeline.push_at(ch, &b, arrival_ns);
                     emit(ev, &mut out, sinks)?;
+                    for a in pipeline.take_health_alerts() {
+                        for s in sinks.iter_mut() {
+                            s.alert(&a)?;
+                        }
+                        out.alerts += 1;
+                    }
                 }
                 Ok(Item::Truth(t)) => {
                     for s in sinks.iter_mut() {

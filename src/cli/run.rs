@@ -23,7 +23,10 @@ pub struct Args {
     pub output: OutputArgs,
 }
 
-/// Resolves on the first SIGINT or SIGTERM.
+/// Exit code when a second SIGINT/SIGTERM forces the exit (128 + SIGINT, as shells do).
+pub const FORCED_EXIT_CODE: i32 = 130;
+
+/// Resolves on the next SIGINT or SIGTERM.
 async fn signal() {
     let ctrl_c = tokio::signal::ctrl_c();
     #[cfg(unix)]
@@ -76,8 +79,14 @@ pub fn run(args: Args) -> Result<(), Failure> {
         let (stop_tx, mut stop_rx) = tokio::sync::watch::channel(false);
         let signals = tokio::spawn(async move {
             signal().await;
-            tracing::info!("signal received: shutting down");
+            tracing::info!("signal received: shutting down (a second signal exits at once)");
             let _ = stop_tx.send(true);
+            signal().await;
+            // An operator who asks twice does not wait for a stuck flush. Everything
+            // published so far is out; the results MCAP may lack its summary (readers
+            // still take its messages; see docs/agent.md).
+            eprintln!("second signal: exiting now without flushing (exit code {FORCED_EXIT_CODE})");
+            std::process::exit(FORCED_EXIT_CODE);
         });
         let shutdown = async move {
             let _ = stop_rx.wait_for(|stop| *stop).await;

@@ -107,12 +107,12 @@ pub const ALERT_NAME: &str = "daf.Alert";
 pub const ALERT: &str = r#"{
   "$schema": "https://json-schema.org/draft/2020-12/schema",
   "title": "daf.Alert",
-  "description": "A vehicle's DAF over the alert threshold, or an input fault.",
+  "description": "A vehicle's DAF over the alert threshold, an input fault, or a stream-health condition.",
   "type": "object",
   "properties": {
     "bridge": { "type": "string" },
     "time_ns": { "type": "integer", "minimum": 0 },
-    "kind": { "type": "string", "enum": ["daf_over_threshold", "fault"] },
+    "kind": { "type": "string", "enum": ["daf_over_threshold", "fault", "stream_health"] },
     "event_id": { "type": ["integer", "null"], "minimum": 0 },
     "daf": { "type": ["number", "null"] },
     "threshold_daf": { "type": ["number", "null"] },

@@ -33,6 +33,11 @@ pub mod keys {
     pub fn status(bridge: &str) -> String {
         format!("bridge/{bridge}/daf/status")
     }
+    /// Liveliness token of a running agent (Zenoh liveliness: appears while it runs,
+    /// disappears when it stops or its session is lost).
+    pub fn alive(bridge: &str) -> String {
+        format!("bridge/{bridge}/daf/alive")
+    }
     /// Simulator ground truth, one record per vehicle.
     pub fn truth(bridge: &str) -> String {
         format!("sim/{bridge}/truth/crossings")
@@ -264,8 +269,11 @@ fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> 
 pub enum AlertKind {
     /// A vehicle's DAF exceeded the configured threshold.
     DafOverThreshold,
-    /// Bad or missing input (damaged file, rejected samples, silent sensor, ...).
+    /// Bad or missing input (damaged file, rejected samples, dropped batches, ...).
     Fault,
+    /// A sensor stream went bad: silent, stuck, saturated, drifting, or clocks diverging
+    /// (see [`crate::agent::health`]); one alert per fault.
+    StreamHealth,
 }
 
 /// An alert (`bridge/{id}/daf/alerts`).

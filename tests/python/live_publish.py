@@ -104,6 +104,12 @@ def main():
         if first is None:
             print("the status queryable never answered", file=sys.stderr)
             return 2
+        # The agent's liveliness token is visible while it runs.
+        alive = [
+            str(r.ok.key_expr)
+            for r in s.liveliness().get(f"bridge/{a.bridge}/daf/alive", timeout=2.0)
+            if r.ok is not None
+        ]
         time.sleep(0.3)
         pubs = {
             key: s.declare_publisher(key, encoding=zenoh.Encoding.APPLICATION_JSON)
@@ -151,6 +157,7 @@ def main():
         ],
         "alerts": alerts,
         "status": status,
+        "alive": alive,
         "errors": errors,
     }
     print(json.dumps(summary))
