@@ -260,7 +260,7 @@ pub fn is_json_encoding(e: &Encoding) -> bool {
 
 /// Decodes a JSON sample batch (`{"t0_ns", "period_ns", "values"}`, DOMAIN.md §4).
 pub fn decode_batch(payload: &[u8]) -> Result<SampleBatch, String> {
-    serde_json::from_slice(payload).map_err(|e| format!("not a JSON sample batch: {e}"))
+    crate::signal::batch_json::decode(payload).map_err(|e| format!("not a JSON sample batch: {e}"))
 }
 
 impl Intake {

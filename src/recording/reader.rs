@@ -440,7 +440,7 @@ impl State {
         let payload = match &ch.kind {
             TopicKind::Samples { channel, .. } => {
                 const EXPECTED: &str = "a sample batch {t0_ns, period_ns, values}";
-                let batch: SampleBatch = serde_json::from_slice(data)
+                let batch: SampleBatch = crate::signal::batch_json::decode(data)
                     .map_err(|e| payload_err(EXPECTED, e.to_string()))?;
                 if batch.values.is_empty() {
                     return Err(payload_err(EXPECTED, "`values` is empty".into()));

@@ -11,6 +11,8 @@
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
+pub mod batch_json;
+
 /// Key expressions and MCAP topics (the topic is the key with a leading `/`).
 pub mod keys {
     /// Midspan soffit strain, µε.
