@@ -168,6 +168,8 @@ pub struct Detector {
     max_ns: u64,
     baseline: Option<f64>,
     n_baseline: u64,
+    /// `(Δt, 1 − exp(−Δt/τ))` of the last step (the period repeats: one `exp` per change).
+    alpha_cache: (u64, f64),
     clock: ClockGuard,
     period_ns: u64,
     ring: VecDeque<Pt>,
@@ -188,6 +190,7 @@ impl Detector {
             max_ns: s_to_ns(cfg.max_event_duration_s),
             baseline: None,
             n_baseline: 0,
+            alpha_cache: (0, 0.0),
             clock: ClockGuard::new(super::DEFAULT_CLOCK_RESYNC_S),
             period_ns: 0,
             ring: VecDeque::new(),
@@ -328,9 +331,11 @@ impl Detector {
                 });
             } else {
                 self.n_baseline += 1;
-                let tau_ns = self.cfg.baseline_time_constant_s * NS_PER_S;
-                let alpha =
-                    (1.0 / self.n_baseline as f64).max(1.0 - (-(dt_ns as f64) / tau_ns).exp());
+                if self.alpha_cache.0 != dt_ns {
+                    let tau_ns = self.cfg.baseline_time_constant_s * NS_PER_S;
+                    self.alpha_cache = (dt_ns, 1.0 - (-(dt_ns as f64) / tau_ns).exp());
+                }
+                let alpha = (1.0 / self.n_baseline as f64).max(self.alpha_cache.1);
                 self.baseline = Some(b + alpha * (value - b));
             }
             return None;

@@ -312,6 +312,8 @@ impl HealthMonitor {
         };
         let stuck_ns = (cfg.stuck_after_s * NS_PER_S) as u64;
         let tau_ns = cfg.accel_offset_time_constant_s * NS_PER_S;
+        // The running mean's step for one period (samples within a batch are uniform).
+        let a_period = 1.0 - (-(batch.period_ns as f64) / tau_ns).exp();
         let mut stuck = None;
         let mut saturated = None;
         let mut offset = None;
@@ -344,7 +346,12 @@ impl HealthMonitor {
                     s.mean = Some(match s.mean {
                         None => (t, x),
                         Some((tp, m)) => {
-                            let a = 1.0 - (-(t.saturating_sub(tp) as f64) / tau_ns).exp();
+                            let dt = t.saturating_sub(tp);
+                            let a = if dt == batch.period_ns {
+                                a_period
+                            } else {
+                                1.0 - (-(dt as f64) / tau_ns).exp()
+                            };
                             (t, m + a * (x - m))
                         }
                     });
