@@ -8,7 +8,9 @@
 //! The bridge description comes from the recording's `bridge` metadata ([`BridgeInfo`]);
 //! the `[bridge]` section overrides single values ([`AgentConfig::resolve_bridge`]). The
 //! DLS coefficients (thesis Eq. 8.4, `M_dyn = a·(v̈ − b)/fn^k`) come from
-//! `[estimator.dls]` if given, else from the recording, else Eq. 8.4.
+//! `[estimator.dls]` if given, else from the recording, else Eq. 8.4. `[estimator] kind =
+//! "modal"` replaces the DLS by the first-mode estimator `κ·m·L²·(v̈ − a0)/π²`
+//! (`modal_kappa`, `modal_a0_mps2`), which needs the bridge's mass per metre.
 
 use crate::signal::{BridgeInfo, DlsCoefficients};
 use serde::{Deserialize, Serialize};
@@ -168,6 +170,13 @@ pub const DEFAULT_STRAIN_ONLY_FILTER_ORDER: usize = 4;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorConfig {
+    /// Dynamic-moment estimator: `"dls"` (Eq. 8.4 form, the coefficients below) or
+    /// `"modal"` (first-mode inertia `κ·m·L²·(a − a0)/π²`, needs the bridge's mass per metre).
+    pub kind: EstimatorKind,
+    /// Scale κ of the modal estimator (> 0; 1 is the first-mode physics).
+    pub modal_kappa: f64,
+    /// Acceleration offset a0 of the modal estimator, m/s² (finite; 0 is the physics).
+    pub modal_a0_mps2: f64,
     /// DLS coefficients `a`, `b`, `exponent` (Eq. 8.4 form). Unset: the recording's, else
     /// Eq. 8.4 (`a = 1.81e7`, `b = −0.0171`, `exponent = 2`).
     pub dls: Option<DlsCoefficients>,
@@ -200,6 +209,9 @@ pub struct EstimatorConfig {
 impl Default for EstimatorConfig {
     fn default() -> Self {
         Self {
+            kind: EstimatorKind::Dls,
+            modal_kappa: 1.0,
+            modal_a0_mps2: 0.0,
             dls: None,
             min_static_moment_nm: DEFAULT_MIN_STATIC_MOMENT_NM,
             envelope_fn_min_hz: DEFAULT_ENVELOPE_FN_MIN_HZ,
@@ -211,6 +223,27 @@ impl Default for EstimatorConfig {
             accel_filter_window_s: DEFAULT_ACCEL_FILTER_WINDOW_S,
             strain_only_cutoff_factor: DEFAULT_STRAIN_ONLY_CUTOFF_FACTOR,
             strain_only_filter_order: DEFAULT_STRAIN_ONLY_FILTER_ORDER,
+        }
+    }
+}
+
+/// Which dynamic-moment estimator the agent uses (`[estimator] kind`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorKind {
+    /// Dynamic Load Signature `a·(v̈ − b)/fn^k` (Eq. 8.4 or a refitted signature).
+    #[default]
+    Dls,
+    /// First-mode inertia `κ·m·L²·(v̈ − a0)/π²` (docs/dls.md, "The modal estimator").
+    Modal,
+}
+
+impl EstimatorKind {
+    /// As written in events (`Event.estimator`) and in the configuration.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EstimatorKind::Dls => "dls",
+            EstimatorKind::Modal => "modal",
         }
     }
 }
@@ -619,6 +652,8 @@ impl AgentConfig {
             c.check("estimator.dls.b", dls.b, true, "finite");
             c.check("estimator.dls.exponent", dls.exponent, true, "finite");
         }
+        c.positive("estimator.modal_kappa", e.modal_kappa);
+        c.check("estimator.modal_a0_mps2", e.modal_a0_mps2, true, "finite");
         c.non_negative("estimator.min_static_moment_nm", e.min_static_moment_nm);
         c.positive("estimator.envelope_fn_min_hz", e.envelope_fn_min_hz);
         c.check(
@@ -818,6 +853,16 @@ impl AgentConfig {
                 c.fail(key, "> 0", format!("{v}{}", src(ov.is_some())));
             }
         }
+        if self.estimator.kind == EstimatorKind::Modal {
+            let v = out.mass_per_m_kg;
+            if !(v.is_finite() && v > 0.0) {
+                c.fail(
+                    "bridge.mass_per_m_kg",
+                    "> 0 (estimator.kind = \"modal\" needs it)",
+                    format!("{v}{}", src(o.mass_per_m_kg.is_some())),
+                );
+            }
+        }
         if let Some(d) = out.dls {
             if !(d.a.is_finite() && d.b.is_finite() && d.exponent.is_finite()) {
                 c.fail(
@@ -912,6 +957,50 @@ mod tests {
             assert!(text.iter().any(|t| t == e), "missing {e:?} in {text:#?}");
         }
         assert_eq!(text.len(), expect.len(), "{text:#?}");
+    }
+
+    #[test]
+    fn modal_estimator_keys_parse_and_validate_with_every_error() {
+        let c = AgentConfig::from_toml_str(
+            "[estimator]\nkind = \"modal\"\nmodal_kappa = 1.2\nmodal_a0_mps2 = -0.01\n",
+        )
+        .unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.estimator.kind, EstimatorKind::Modal);
+        assert_eq!(
+            (c.estimator.modal_kappa, c.estimator.modal_a0_mps2),
+            (1.2, -0.01)
+        );
+        assert!(AgentConfig::from_toml_str("[estimator]\nkind = \"wim\"\n").is_err());
+        let mut c = AgentConfig::default();
+        c.estimator.kind = EstimatorKind::Modal;
+        c.estimator.modal_kappa = 0.0;
+        c.estimator.modal_a0_mps2 = f64::INFINITY;
+        c.detector.threshold_ue = 0.0;
+        let text: Vec<String> = c
+            .validate()
+            .unwrap_err()
+            .iter()
+            .map(|e| e.to_string())
+            .collect();
+        assert_eq!(
+            text,
+            [
+                "detector.threshold_ue must be > 0, got 0",
+                "estimator.modal_kappa must be > 0, got 0",
+                "estimator.modal_a0_mps2 must be finite, got inf",
+            ]
+        );
+        // The modal estimator needs the bridge's mass per metre.
+        let mut rec = crate::signal::test_bridge(None);
+        rec.mass_per_m_kg = 0.0;
+        let c = AgentConfig::from_toml_str("[estimator]\nkind = \"modal\"\n").unwrap();
+        assert_eq!(
+            c.resolve_bridge(&rec).unwrap_err()[0].to_string(),
+            "bridge.mass_per_m_kg must be > 0 (estimator.kind = \"modal\" needs it), \
+             got 0 (from the recording)"
+        );
+        assert!(AgentConfig::default().resolve_bridge(&rec).is_ok());
     }
 
     #[test]

@@ -5,6 +5,10 @@
 //!   soffit gauge distance.
 //! - Dynamic moment, the Dynamic Load Signature Eq. 8.4: `M_dyn = a·(v̈ − b)/fn^k` with `v̈`
 //!   the midspan acceleration at the peak instant ([`DlsCoefficients::dynamic_moment_nm`]).
+//! - Or, with `[estimator] kind = "modal"`, the first-mode inertia of the bridge itself:
+//!   `M_dyn = κ·m·L²·(v̈ − a0)/π²` (m mass per metre, L span; κ = 1, a0 = 0 is the physics,
+//!   the moment at midspan of the inertial load `m·v̈·sin(πx/L)`; with Eq. 8.5 it equals
+//!   `κ·EI·(v̈ − a0)/(4·L²·fn²)`; derivation and comparison in docs/dls.md).
 //! - Static moment and DAF, Eq. 8.7: `M_static = M_total − M_dyn`,
 //!   `DAF = M_total/M_static`; no number when `M_static ≤ 0` (`static_moment_nonpositive`)
 //!   or below the configured minimum (`static_moment_below_min`), since it diverges as
@@ -25,7 +29,7 @@
 //! `[low_factor·fn, high_factor·fn]`) before it is read at the peak instant.
 
 use super::align::{AccelHistory, AlignError};
-use super::config::{AccelFilter, EstimatorConfig};
+use super::config::{AccelFilter, EstimatorConfig, EstimatorKind};
 use super::detect::DetectedEvent;
 use super::filter::{FilterError, Sos};
 use super::{s_to_ns, Flag, NS_PER_S};
@@ -71,7 +75,7 @@ pub enum EstimateError {
 pub struct Estimate {
     /// Eq. 8.6, N·m.
     pub total_moment_nm: f64,
-    /// Eq. 8.4, N·m (NaN without acceleration).
+    /// Eq. 8.4 or the modal estimate, N·m (NaN without acceleration).
     pub dynamic_moment_nm: f64,
     /// `M_total − M_dyn`, N·m (NaN without acceleration).
     pub static_moment_nm: f64,
@@ -89,6 +93,8 @@ pub struct Estimator {
     ei_nm2: f64,
     gauge_c_m: f64,
     fn_hz: f64,
+    /// `m·L²/π²`, kg·m (the modal estimator's factor).
+    modal_factor_kgm: f64,
     dls: DlsCoefficients,
     cfg: EstimatorConfig,
 }
@@ -101,6 +107,7 @@ impl Estimator {
             ei_nm2: bridge.ei_nm2,
             gauge_c_m: bridge.gauge_c_m,
             fn_hz: bridge.fn_hz,
+            modal_factor_kgm: modal_factor_kgm(bridge.mass_per_m_kg, bridge.span_m),
             dls: bridge.dls.unwrap_or_default(),
             cfg: cfg.clone(),
         }
@@ -109,6 +116,22 @@ impl Estimator {
     /// First natural frequency used, Hz.
     pub fn fn_hz(&self) -> f64 {
         self.fn_hz
+    }
+
+    /// Which estimator produces the dynamic moment (`Event.estimator`).
+    pub fn kind(&self) -> EstimatorKind {
+        self.cfg.kind
+    }
+
+    /// Dynamic moment at midspan acceleration `accel_mps2`, N·m: Eq. 8.4 form, or
+    /// `κ·m·L²·(v̈ − a0)/π²` for the modal estimator.
+    pub fn dynamic_moment_nm(&self, accel_mps2: f64) -> f64 {
+        match self.cfg.kind {
+            EstimatorKind::Dls => self.dls.dynamic_moment_nm(accel_mps2, self.fn_hz),
+            EstimatorKind::Modal => {
+                self.cfg.modal_kappa * self.modal_factor_kgm * (accel_mps2 - self.cfg.modal_a0_mps2)
+            }
+        }
     }
 
     /// Eq. 8.6: `M_total = E·I·ε/c`, N·m, for a strain in µε.
@@ -211,7 +234,7 @@ impl Estimator {
                 {
                     flags.push(Flag::AccelOutsideEnvelope);
                 }
-                let dynamic = self.dls.dynamic_moment_nm(a, self.fn_hz);
+                let dynamic = self.dynamic_moment_nm(a);
                 let stat = total - dynamic;
                 let daf = if stat.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
                     flags.push(Flag::StaticMomentNonpositive);
@@ -238,6 +261,12 @@ impl Estimator {
             flags,
         }
     }
+}
+
+/// `m·L²/π²`, kg·m: the midspan moment per unit midspan acceleration of the first-mode
+/// inertial load `m·a·sin(πx/L)` of a simply supported beam (docs/dls.md).
+pub fn modal_factor_kgm(mass_per_m_kg: f64, span_m: f64) -> f64 {
+    mass_per_m_kg * span_m * span_m / (std::f64::consts::PI * std::f64::consts::PI)
 }
 
 #[cfg(test)]
@@ -324,6 +353,41 @@ mod tests {
         let e = Estimator::new(&b, &EstimatorConfig::default())
             .estimate(&event(|_| 0.0, 100.0), Some(0.05));
         assert!((e.dynamic_moment_nm - 2.0e7 * 0.05 / (3.39f64 * 3.39)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn modal_estimator_by_hand() {
+        let cfg = EstimatorConfig {
+            kind: EstimatorKind::Modal,
+            ..Default::default()
+        };
+        let b = bridge();
+        let est = Estimator::new(&b, &cfg);
+        assert_eq!(est.kind(), EstimatorKind::Modal);
+        // m·L²/π² = 21 068 · 900 / 9.869 604 = 1 921 171.23 kg·m; × 0.05 = 96 058.56 N·m.
+        let e = est.estimate(&event(|_| 0.0, 100.0), Some(0.05));
+        assert!(
+            (e.dynamic_moment_nm - 96_058.561).abs() < 0.01,
+            "{}",
+            e.dynamic_moment_nm
+        );
+        // The same through Eq. 8.5: EI·a/(4·L²·fn²) with the fn of m and EI.
+        let f = crate::vbi::beam::fn_simply_supported(b.span_m, b.ei_nm2, b.mass_per_m_kg);
+        let via_fn = b.ei_nm2 * 0.05 / (4.0 * 900.0 * f * f);
+        assert!((e.dynamic_moment_nm - via_fn).abs() < 1e-6 * via_fn);
+        assert!((e.daf.unwrap() - 1.013_556_565).abs() < 1e-8);
+        // κ and a0.
+        let cfg = EstimatorConfig {
+            modal_kappa: 1.5,
+            modal_a0_mps2: 0.01,
+            ..cfg
+        };
+        let e = Estimator::new(&b, &cfg).estimate(&event(|_| 0.0, 100.0), Some(0.05));
+        assert!((e.dynamic_moment_nm - 115_270.274).abs() < 0.01);
+        // Negative acceleration gives a negative dynamic moment (DAF < 1), unlike Eq. 8.4
+        // above a = −0.0171.
+        let e = est.estimate(&event(|_| 0.0, 100.0), Some(-0.01));
+        assert!(e.dynamic_moment_nm < 0.0 && e.daf.unwrap() < 1.0);
     }
 
     #[test]

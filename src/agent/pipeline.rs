@@ -319,7 +319,7 @@ impl Pipeline {
             daf: est.daf,
             daf_strain_only: est.daf_strain_only,
             fn_hz: self.estimator.fn_hz(),
-            estimator: "dls".into(),
+            estimator: self.estimator.kind().as_str().into(),
             flags: flags.iter().map(|f| f.as_str().to_string()).collect(),
         }
     }
