@@ -162,6 +162,9 @@ pub struct Row {
     pub span_m: f64,
     /// FE first natural frequency, Hz.
     pub fn_hz: f64,
+    /// Mass per metre of the bridge, kg/m (files without the column: the Table 5.11 stock
+    /// bridge of the span).
+    pub mass_per_m_kg: f64,
     /// Vehicle class.
     pub class: String,
     /// Gross vehicle mass, t.
@@ -183,15 +186,43 @@ pub struct Row {
 }
 
 /// CSV header of the rows.
-pub const HEADER: &str = "index,span_m,fn_hz,class,gvm_t,speed_kmh,daf,total_moment_nm,static_moment_nm,dynamic_moment_nm,accel_mps2,seed";
+pub const HEADER: &str = "index,span_m,fn_hz,mass_per_m_kg,class,gvm_t,speed_kmh,daf,total_moment_nm,static_moment_nm,dynamic_moment_nm,accel_mps2,seed";
+
+/// CSV header of files written before the `mass_per_m_kg` column (read with the stock
+/// mass of the span, [`stock::by_span`]).
+pub const HEADER_WITHOUT_MASS: &str = "index,span_m,fn_hz,class,gvm_t,speed_kmh,daf,total_moment_nm,static_moment_nm,dynamic_moment_nm,accel_mps2,seed";
+
+/// Which columns a results file has, from its header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Columns {
+    /// [`HEADER`].
+    Current,
+    /// [`HEADER_WITHOUT_MASS`].
+    WithoutMass,
+}
+
+impl Columns {
+    fn of(header: &str) -> Option<Columns> {
+        match header.trim_end() {
+            HEADER => Some(Columns::Current),
+            HEADER_WITHOUT_MASS => Some(Columns::WithoutMass),
+            _ => None,
+        }
+    }
+}
+
+fn bad_header() -> String {
+    format!("expected the header `{HEADER}` (or, without the mass column, `{HEADER_WITHOUT_MASS}`)")
+}
 
 impl Row {
     fn to_csv(&self) -> String {
         format!(
-            "{},{:?},{:?},{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{}",
+            "{},{:?},{:?},{:?},{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{}",
             self.index,
             self.span_m,
             self.fn_hz,
+            self.mass_per_m_kg,
             self.class,
             self.gvm_t,
             self.speed_kmh,
@@ -204,11 +235,20 @@ impl Row {
         )
     }
 
-    fn from_csv(line: &str) -> Result<Row, String> {
-        let c: Vec<&str> = line.split(',').collect();
-        if c.len() != 12 {
-            return Err(format!("expected 12 columns, got {}", c.len()));
+    fn from_csv(line: &str, cols: Columns) -> Result<Row, String> {
+        let mut c: Vec<&str> = line.split(',').collect();
+        let want = match cols {
+            Columns::Current => 13,
+            Columns::WithoutMass => 12,
+        };
+        if c.len() != want {
+            return Err(format!("expected {want} columns, got {}", c.len()));
         }
+        let mass_col = if cols == Columns::Current {
+            Some(c.remove(3))
+        } else {
+            None
+        };
         let f = |i: usize| -> Result<f64, String> {
             c[i].parse::<f64>()
                 .map_err(|_| format!("column {} `{}` is not a number", i + 1, c[i]))
@@ -217,10 +257,27 @@ impl Row {
             c[i].parse::<u64>()
                 .map_err(|_| format!("column {} `{}` is not an integer", i + 1, c[i]))
         };
+        let span_m = f(1)?;
+        let mass_per_m_kg = match mass_col {
+            Some(m) => m
+                .parse::<f64>()
+                .map_err(|_| format!("column 4 (mass_per_m_kg) `{m}` is not a number"))?,
+            None => {
+                stock::by_span(span_m)
+                    .ok_or_else(|| {
+                        format!(
+                            "span {span_m} m is not a Table 5.11 stock span (10–40 m), and the \
+                         file has no mass_per_m_kg column to say the bridge's mass"
+                        )
+                    })?
+                    .mass_per_m_kg
+            }
+        };
         Ok(Row {
             index: u(0)?,
-            span_m: f(1)?,
+            span_m,
             fn_hz: f(2)?,
+            mass_per_m_kg,
             class: c[3].to_string(),
             gvm_t: f(4)?,
             speed_kmh: f(5)?,
@@ -273,6 +330,7 @@ pub fn crossing(
         index,
         span_m: b.span_m,
         fn_hz: *fn_hz,
+        mass_per_m_kg: b.mass_per_m_kg,
         class: cfg.class.name().to_string(),
         gvm_t: v.spec.gvw_kg() / 1000.0,
         speed_kmh: v.speed_kmh,
@@ -323,22 +381,23 @@ pub fn read_rows(path: &Path) -> Result<Vec<Row>, StudyError> {
         None => "",
     };
     let mut rows = Vec::new();
+    let mut cols = Columns::Current;
     for (i, line) in complete.lines().enumerate() {
         if i == 0 {
-            if line != HEADER {
-                return Err(StudyError::Corrupt {
-                    file: path.display().to_string(),
-                    line: 1,
-                    why: format!("expected the header `{HEADER}`"),
-                });
-            }
+            cols = Columns::of(line).ok_or_else(|| StudyError::Corrupt {
+                file: path.display().to_string(),
+                line: 1,
+                why: bad_header(),
+            })?;
             continue;
         }
-        rows.push(Row::from_csv(line).map_err(|why| StudyError::Corrupt {
-            file: path.display().to_string(),
-            line: i + 1,
-            why,
-        })?);
+        rows.push(
+            Row::from_csv(line, cols).map_err(|why| StudyError::Corrupt {
+                file: path.display().to_string(),
+                line: i + 1,
+                why,
+            })?,
+        );
     }
     Ok(rows)
 }
@@ -468,20 +527,60 @@ pub fn merge(cfg: &StudyConfig, dir: &Path) -> Result<PathBuf, StudyError> {
     Ok(out)
 }
 
-/// Read a merged study table.
+/// Read a merged study table (with or without the `mass_per_m_kg` column).
 pub fn read_study(path: &Path) -> Result<Vec<Row>, StudyError> {
     let f = std::fs::File::open(path).map_err(io(path))?;
     let mut rows = Vec::new();
+    let mut cols = Columns::Current;
     for (i, line) in std::io::BufReader::new(f).lines().enumerate() {
         let line = line.map_err(io(path))?;
         if i == 0 {
+            cols = Columns::of(&line).ok_or_else(|| StudyError::Corrupt {
+                file: path.display().to_string(),
+                line: 1,
+                why: bad_header(),
+            })?;
             continue;
         }
-        rows.push(Row::from_csv(&line).map_err(|why| StudyError::Corrupt {
-            file: path.display().to_string(),
-            line: i + 1,
-            why,
-        })?);
+        rows.push(
+            Row::from_csv(&line, cols).map_err(|why| StudyError::Corrupt {
+                file: path.display().to_string(),
+                line: i + 1,
+                why,
+            })?,
+        );
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn files_without_the_mass_column_use_the_stock_mass_or_say_why_not() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("study.csv");
+        let old = "0,30.0,3.39,bd7,50.0,80.0,1.1,2e6,1.8e6,2e5,0.1,7";
+        std::fs::write(&p, format!("{HEADER_WITHOUT_MASS}\n{old}\n")).unwrap();
+        let rows = read_study(&p).unwrap();
+        assert_eq!(rows[0].mass_per_m_kg, 21068.0);
+        assert_eq!((rows[0].class.as_str(), rows[0].seed), ("bd7", 7));
+        // Round trip through the current format keeps every field.
+        std::fs::write(&p, format!("{HEADER}\n{}\n", rows[0].to_csv())).unwrap();
+        assert_eq!(read_study(&p).unwrap(), rows);
+        // A span outside the stock cannot be given a mass.
+        std::fs::write(
+            &p,
+            format!("{HEADER_WITHOUT_MASS}\n{}\n", old.replace("30.0", "24.8")),
+        )
+        .unwrap();
+        let e = read_study(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("line 2") && e.contains("24.8 m is not a Table 5.11 stock span"),
+            "{e}"
+        );
+        std::fs::write(&p, "index,span\n").unwrap();
+        assert!(read_study(&p).unwrap_err().to_string().contains("line 1"));
+    }
 }
