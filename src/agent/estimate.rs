@@ -33,7 +33,7 @@ use super::config::{AccelFilter, EstimatorConfig, EstimatorKind};
 use super::detect::DetectedEvent;
 use super::filter::{FilterError, Sos};
 use super::{s_to_ns, Flag, NS_PER_S};
-use crate::signal::{BridgeInfo, DlsCoefficients};
+use crate::signal::{modal_factor_kgm, BridgeInfo, DlsCoefficients};
 
 /// Why an input to the estimate could not be obtained.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -261,12 +261,6 @@ impl Estimator {
             flags,
         }
     }
-}
-
-/// `m·L²/π²`, kg·m: the midspan moment per unit midspan acceleration of the first-mode
-/// inertial load `m·a·sin(πx/L)` of a simply supported beam (docs/dls.md).
-pub fn modal_factor_kgm(mass_per_m_kg: f64, span_m: f64) -> f64 {
-    mass_per_m_kg * span_m * span_m / (std::f64::consts::PI * std::f64::consts::PI)
 }
 
 #[cfg(test)]

@@ -106,6 +106,13 @@ impl DlsCoefficients {
     }
 }
 
+/// `m·L²/π²`, kg·m: the midspan moment per unit midspan acceleration of the first-mode
+/// inertial load `m·a·sin(πx/L)` of a simply supported beam (the modal estimator,
+/// docs/dls.md; with Eq. 8.5 it equals `EI/(4·L²·fn²)`).
+pub fn modal_factor_kgm(mass_per_m_kg: f64, span_m: f64) -> f64 {
+    mass_per_m_kg * span_m * span_m / (std::f64::consts::PI * std::f64::consts::PI)
+}
+
 impl Default for DlsCoefficients {
     fn default() -> Self {
         Self::EQ_8_4

@@ -6,6 +6,12 @@
 //! (Table 8.1).
 //!
 //! The model is linear in `p₁ = a` and `p₂ = −a·b`: `F = p₁·(v̈/fn^k) + p₂·(1/fn^k)`.
+//!
+//! Beside it, on the same rows and folds ([`compare`]): Eq. 8.4 as published, and the modal
+//! estimator `M = κ·X·(v̈ − a0)` with `X = m·L²/π²` (docs/dls.md), fixed (κ = 1, a0 = 0,
+//! no parameter) and fitted — linear in `p = κ` and `q = −κ·a0`: `M = p·(X·v̈) + q·X`,
+//! so `κ = p`, `a0 = −q/p`. Fixed models are scored on each test fold as they stand; AIC
+//! counts the fitted parameters only (0 for a fixed model).
 
 use super::Row;
 use crate::signal::DlsCoefficients;
@@ -52,6 +58,178 @@ impl Fit {
             self.a, self.b, self.k as f64
         )
     }
+}
+
+/// One candidate estimator scored on a study (a row of the comparison table).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Candidate {
+    /// What it is.
+    pub name: String,
+    /// Fitted parameters (0: used as published or as the physics gives it).
+    pub params: usize,
+    /// RMSE of each of the 5 folds, N·m (fitted on the other four when `params > 0`).
+    pub fold_rmse: Vec<f64>,
+    /// Mean of the fold RMSEs, N·m.
+    pub mean_rmse: f64,
+    /// `N·ln(SSE/N) + 2·params` on all rows (fitted on all rows).
+    pub aic: f64,
+    /// Mean error of the prediction on all rows, N·m.
+    pub bias_nm: f64,
+}
+
+/// The modal estimator fitted: `M = κ·m·L²·(v̈ − a0)/π²`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModalFit {
+    /// Scale κ.
+    pub kappa: f64,
+    /// Offset a0, m/s².
+    pub a0_mps2: f64,
+    /// 95 % interval of κ.
+    pub kappa_ci: (f64, f64),
+    /// 95 % interval of a0 (delta method).
+    pub a0_ci: (f64, f64),
+    /// Scores on the rows it was fitted to.
+    pub score: Candidate,
+    /// Observations.
+    pub n: usize,
+}
+
+impl ModalFit {
+    /// An `[estimator]` section the agent's configuration loads as is.
+    pub fn toml_section(&self) -> String {
+        format!(
+            "# Fitted by `daf fit` to {} crossings: kappa 95 % CI [{:.4}, {:.4}], a0 95 % CI [{:.5}, {:.5}] m/s²,\n# 5-fold CV RMSE {:.4e} N·m, AIC {:.6e}.\n[estimator]\nkind = \"modal\"\nmodal_kappa = {:?}\nmodal_a0_mps2 = {:?}\n",
+            self.n, self.kappa_ci.0, self.kappa_ci.1, self.a0_ci.0, self.a0_ci.1,
+            self.score.mean_rmse, self.score.aic, self.kappa, self.a0_mps2
+        )
+    }
+
+    /// The dynamic moment it predicts for a row, N·m.
+    pub fn predict_nm(&self, r: &Row) -> f64 {
+        modal_moment_nm(r, self.kappa, self.a0_mps2)
+    }
+}
+
+/// `κ·m·L²·(v̈ − a0)/π²` for a row, N·m.
+pub fn modal_moment_nm(r: &Row, kappa: f64, a0_mps2: f64) -> f64 {
+    kappa * modal_factor(r) * (r.accel_mps2 - a0_mps2)
+}
+
+fn modal_factor(r: &Row) -> f64 {
+    crate::signal::modal_factor_kgm(r.mass_per_m_kg, r.span_m)
+}
+
+fn usable(rows: &[Row]) -> Vec<&Row> {
+    rows.iter()
+        .filter(|r| {
+            r.accel_mps2.is_finite() && r.dynamic_moment_nm.is_finite() && r.mass_per_m_kg > 0.0
+        })
+        .collect()
+}
+
+/// Scores of a fixed predictor on the usable rows, folds by row position as in [`fit`].
+pub fn score_fixed(name: &str, rows: &[Row], predict: impl Fn(&Row) -> f64) -> Candidate {
+    let all = usable(rows);
+    let mut fold_rmse = Vec::with_capacity(5);
+    for f in 0..5 {
+        let e: Vec<f64> = all
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % 5 == f)
+            .map(|(_, r)| predict(r) - r.dynamic_moment_nm)
+            .collect();
+        fold_rmse.push((e.iter().map(|x| x * x).sum::<f64>() / e.len().max(1) as f64).sqrt());
+    }
+    let n = all.len().max(1) as f64;
+    let e: Vec<f64> = all
+        .iter()
+        .map(|r| predict(r) - r.dynamic_moment_nm)
+        .collect();
+    let sse: f64 = e.iter().map(|x| x * x).sum();
+    Candidate {
+        name: name.to_string(),
+        params: 0,
+        mean_rmse: fold_rmse.iter().sum::<f64>() / 5.0,
+        fold_rmse,
+        aic: n * (sse / n).ln(),
+        bias_nm: e.iter().sum::<f64>() / n,
+    }
+}
+
+/// Least squares of the modal estimator's κ and a0, with 5-fold CV as in [`fit`].
+pub fn fit_modal(rows: &[Row]) -> Option<ModalFit> {
+    let all = usable(rows);
+    let cols = |rs: &[&Row]| {
+        let x: Vec<f64> = rs.iter().map(|r| modal_factor(r) * r.accel_mps2).collect();
+        let z: Vec<f64> = rs.iter().map(|r| modal_factor(r)).collect();
+        let y: Vec<f64> = rs.iter().map(|r| r.dynamic_moment_nm).collect();
+        (x, z, y)
+    };
+    let (x, z, y) = cols(&all);
+    let (p, q, cov, sse) = lsq(&x, &z, &y)?;
+    let n = y.len();
+    let (kappa, a0) = (p, -q / p);
+    let sk = cov[0][0].sqrt();
+    let (g1, g2) = (q / (p * p), -1.0 / p);
+    let sa = (g1 * g1 * cov[0][0] + 2.0 * g1 * g2 * cov[0][1] + g2 * g2 * cov[1][1]).sqrt();
+    let mut fold_rmse = Vec::with_capacity(5);
+    for f in 0..5 {
+        let part = |test: bool| -> Vec<&Row> {
+            all.iter()
+                .enumerate()
+                .filter(|(i, _)| (i % 5 == f) == test)
+                .map(|(_, r)| *r)
+                .collect()
+        };
+        let (tx, tz, ty) = cols(&part(false));
+        let (p1, p2, _, _) = lsq(&tx, &tz, &ty)?;
+        let (vx, vz, vy) = cols(&part(true));
+        let mse = (0..vy.len())
+            .map(|i| (vy[i] - p1 * vx[i] - p2 * vz[i]).powi(2))
+            .sum::<f64>()
+            / vy.len().max(1) as f64;
+        fold_rmse.push(mse.sqrt());
+    }
+    let bias = (0..n).map(|i| p * x[i] + q * z[i] - y[i]).sum::<f64>() / n as f64;
+    Some(ModalFit {
+        kappa,
+        a0_mps2: a0,
+        kappa_ci: (kappa - 1.96 * sk, kappa + 1.96 * sk),
+        a0_ci: (a0 - 1.96 * sa, a0 + 1.96 * sa),
+        score: Candidate {
+            name: "modal κ, a0 fitted".into(),
+            params: 2,
+            mean_rmse: fold_rmse.iter().sum::<f64>() / 5.0,
+            fold_rmse,
+            aic: n as f64 * (sse / n as f64).ln() + 4.0,
+            bias_nm: bias,
+        },
+        n,
+    })
+}
+
+/// The comparison table of issue 8 on one study: Eq. 8.4, the refitted `a·(v̈ − b)/fn^k`
+/// (`dls`, fitted to these rows), the modal estimator with κ = 1, a0 = 0, and fitted.
+pub fn compare(rows: &[Row], dls: &Fit, modal: &ModalFit) -> Vec<Candidate> {
+    let eq84 = DlsCoefficients::EQ_8_4;
+    let (_, dls_bias) = evaluate(rows, &dls.coefficients());
+    vec![
+        score_fixed("Eq. 8.4", rows, |r| {
+            eq84.dynamic_moment_nm(r.accel_mps2, r.fn_hz)
+        }),
+        Candidate {
+            name: format!("DLS refitted (k = {})", dls.k),
+            params: 2,
+            fold_rmse: dls.fold_rmse.clone(),
+            mean_rmse: dls.mean_rmse,
+            aic: dls.aic,
+            bias_nm: dls_bias,
+        },
+        score_fixed("modal κ = 1, a0 = 0", rows, |r| {
+            modal_moment_nm(r, 1.0, 0.0)
+        }),
+        modal.score.clone(),
+    ]
 }
 
 /// Least squares of `y = p1·x + p2·z`; returns (p1, p2, cov) or None if degenerate.
@@ -203,6 +381,7 @@ mod tests {
             index: i,
             span_m: 30.0,
             fn_hz,
+            mass_per_m_kg: 21068.0,
             class: "bd7".into(),
             gvm_t: 40.0,
             speed_kmh: 80.0,
@@ -240,5 +419,52 @@ mod tests {
         // The section parses as agent configuration.
         let cfg = crate::agent::config::AgentConfig::from_toml_str(&f2.toml_section()).unwrap();
         assert_eq!(cfg.estimator.dls, Some(f2.coefficients()));
+    }
+
+    #[test]
+    fn modal_fit_recovers_kappa_and_a0_and_the_comparison_ranks_it() {
+        // Dynamic moments made by the modal form with κ = 0.9, a0 = −0.01 on bridges of
+        // different mass per metre (the fn of each from Eq. 8.5), plus scatter: the fit must
+        // recover both within their intervals; it and the fixed modal model must beat
+        // Eq. 8.4, which cannot see the mass.
+        let mut rows = Vec::new();
+        for i in 0..3000u64 {
+            let span: f64 = 10.0 + (i % 31) as f64;
+            let mass = if i % 2 == 0 { 9_000.0 } else { 25_000.0 };
+            let ei = 3e8 * span.powi(3);
+            let fn_hz = crate::vbi::beam::fn_simply_supported(span, ei, mass);
+            let a = 0.01 + 0.2 * ((i * 53) % 97) as f64 / 96.0;
+            let noise = 2e4 * (((i * 7919) % 1000) as f64 / 1000.0 - 0.5);
+            let mut r = row(i, fn_hz, a, 0.0);
+            r.span_m = span;
+            r.mass_per_m_kg = mass;
+            r.dynamic_moment_nm = modal_moment_nm(&r, 0.9, -0.01) + noise;
+            rows.push(r);
+        }
+        let m = fit_modal(&rows).unwrap();
+        assert!(
+            m.kappa_ci.0 <= 0.9 && 0.9 <= m.kappa_ci.1,
+            "{:?}",
+            m.kappa_ci
+        );
+        assert!(m.a0_ci.0 <= -0.01 && -0.01 <= m.a0_ci.1, "{:?}", m.a0_ci);
+        assert!(m.kappa_ci.1 - m.kappa_ci.0 < 0.02, "{:?}", m.kappa_ci);
+        let dls = fit(&rows, 2).unwrap();
+        let t = compare(&rows, &dls, &m);
+        assert_eq!(t.len(), 4);
+        let (eq84, fixed, fitted) = (&t[0], &t[2], &t[3]);
+        assert!(fitted.mean_rmse < fixed.mean_rmse && fixed.mean_rmse < eq84.mean_rmse);
+        assert!(fitted.aic < t[1].aic && fitted.aic < eq84.aic);
+        assert_eq!((eq84.params, fixed.params, fitted.params), (0, 0, 2));
+        // The section loads as agent configuration and reproduces the fit's prediction.
+        let cfg = crate::agent::config::AgentConfig::from_toml_str(&m.toml_section()).unwrap();
+        cfg.validate().unwrap();
+        let e = &cfg.estimator;
+        assert_eq!(e.kind, crate::agent::config::EstimatorKind::Modal);
+        assert_eq!((e.modal_kappa, e.modal_a0_mps2), (m.kappa, m.a0_mps2));
+        assert_eq!(
+            m.predict_nm(&rows[0]),
+            modal_moment_nm(&rows[0], m.kappa, m.a0_mps2)
+        );
     }
 }
