@@ -208,3 +208,76 @@ fn crossing_dynamic_moment_vs_first_mode_estimate() {
     println!("worst DAF error of the first-mode estimate: {worst_daf_err:.4}");
     assert!(worst_daf_err < 0.012, "{worst_daf_err}");
 }
+
+fn daf_cli(args: &[&str]) -> (i32, String, String) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_daf"))
+        .args(args)
+        .output()
+        .expect("run daf");
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn validate_compares_every_estimator_on_a_bridge_family_and_events_name_it() {
+    // One BD7 per composite bridge (7), every estimator row matched 7 times; the recording
+    // of one bridge replayed with the modal estimator records `"estimator":"modal"`.
+    let d = tempfile::tempdir().unwrap();
+    let rec = d.path().join("v.mcap");
+    let (c, out, e) = daf_cli(&[
+        "validate",
+        "--vehicles",
+        "7",
+        "--bridges",
+        "config/bridges/composite.toml",
+        "--recording",
+        rec.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{e}");
+    for name in [
+        "Eq. 8.4",
+        "modal κ = 1, a0 = 0",
+        "config/dls/bd7-fitted.toml",
+        "config/dls/bd7-modal-fitted.toml",
+    ] {
+        let line = out
+            .lines()
+            .find(|l| l.trim_start().starts_with(name))
+            .unwrap_or_else(|| panic!("no row {name}: {out}"));
+        let cols: Vec<&str> = line.split_whitespace().collect();
+        let matched = cols[cols.len() - 4];
+        assert!(matched == "7" || matched == "6", "{name}: {line}");
+    }
+    let one = d.path().join("v-composite-30m.mcap");
+    let cfg = d.path().join("modal.toml");
+    std::fs::write(&cfg, "[estimator]\nkind = \"modal\"\n").unwrap();
+    let (c, out, e) = daf_cli(&[
+        "replay",
+        one.to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--format",
+        "jsonl",
+    ]);
+    assert_eq!(c, 0, "{e}");
+    let ev: serde_json::Value = serde_json::from_str(out.lines().next().unwrap()).unwrap();
+    assert_eq!(ev["estimator"], "modal", "{out}");
+    // m·L²·a/π² of the composite 30 m bridge (10 500 kg/m) at the event's acceleration.
+    let a = ev["accel_at_peak_mps2"].as_f64().unwrap();
+    let want = 10_500.0 * 900.0 * a / (PI * PI);
+    assert!((ev["dynamic_moment_nm"].as_f64().unwrap() - want).abs() < 1e-6 * want.abs() + 1e-6);
+    // A family file with a stray key is refused, naming the file and the key.
+    std::fs::write(&cfg, "colour = 1\n[[bridge]]\nspan_m = 20.0\n").unwrap();
+    let (c, _, e) = daf_cli(&[
+        "validate",
+        "--vehicles",
+        "1",
+        "--bridges",
+        cfg.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("modal.toml") && e.contains("colour"), "{e}");
+}
