@@ -142,10 +142,14 @@ fn validate_runs_the_vransko_check_through_the_agent() {
         out.contains("thesis (Eq. 8.4, its solver)") && out.contains("Eq. 8.4 "),
         "{out}"
     );
-    // Every simulated vehicle is matched by an event, for each signature row.
+    // Every simulated vehicle is matched by an event, for each estimator row (the matched
+    // count is the column before `RMSE / bias`).
     let rows: Vec<&str> = out
         .lines()
-        .filter(|l| l.trim_end().ends_with(" 4"))
+        .filter(|l| {
+            let c: Vec<&str> = l.split_whitespace().collect();
+            c.len() > 4 && c[c.len() - 2] == "/" && c[c.len() - 4] == "4"
+        })
         .collect();
-    assert!(rows.len() >= 2, "{out}");
+    assert!(rows.len() >= 3, "{out}");
 }
