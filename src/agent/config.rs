@@ -35,6 +35,8 @@ pub struct AgentConfig {
     pub zenoh: ZenohConfig,
     /// Stream-health checks ([`crate::agent::health`]).
     pub health: crate::agent::health::HealthConfig,
+    /// The live agent's event journal ([`crate::agent::journal`]; unset: none).
+    pub journal: crate::agent::journal::JournalConfig,
 }
 
 /// Values that replace the recording's `bridge` metadata when set.

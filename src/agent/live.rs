@@ -34,6 +34,7 @@
 //! reply gives p50/p99/max over the last [`LATENCY_WINDOW`] events.
 
 use super::config::{AgentConfig, ConfigError, ZenohConfig};
+use super::journal::{Journal, JournalError};
 use super::pipeline::{Counters, Pipeline, PipelineError};
 use super::sink::{Sink, SinkError};
 use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch};
@@ -81,6 +82,9 @@ pub enum LiveError {
     /// A local sink failed.
     #[error(transparent)]
     Sink(#[from] SinkError),
+    /// The journal cannot be opened.
+    #[error(transparent)]
+    Journal(#[from] JournalError),
 }
 
 fn zerr(action: impl Into<String>) -> impl FnOnce(zenoh::Error) -> LiveError {
@@ -450,8 +454,27 @@ pub struct Status {
     pub recent_rejections: Vec<String>,
     /// Stream-health conditions active now (see [`crate::agent::health`]).
     pub health: Vec<crate::agent::health::ActiveCondition>,
+    /// The event journal, when configured.
+    pub journal: Option<JournalStatus>,
+    /// Whether a subscriber matches `bridge/{id}/daf/events` now.
+    pub events_subscribed: bool,
     /// DAF above which an event is an alert.
     pub alert_threshold_daf: f64,
+}
+
+/// The journal in the status reply.
+#[derive(Debug, Clone, Serialize)]
+pub struct JournalStatus {
+    /// The file.
+    pub path: String,
+    /// Events not yet delivered to a subscriber (published again when one appears).
+    pub undelivered: usize,
+    /// Events the disk refused, held in memory.
+    pub unwritten: usize,
+    /// Events lost because the disk refused them too long.
+    pub dropped_unwritten: u64,
+    /// Events published again (after a restart or when a subscriber came back).
+    pub republished: u64,
 }
 
 /// What a live run did.
@@ -533,6 +556,12 @@ struct Agent<'s> {
     /// Faults already reported: (dropped, decode errors, rejected samples).
     reported: (u64, u64, u64),
     faults: Vec<String>,
+    journal: Option<Journal>,
+    /// A subscriber matches the events key.
+    matching: bool,
+    /// The journal is refusing writes (one alert per outage).
+    journal_failing: bool,
+    republished: u64,
 }
 
 impl Agent<'_> {
@@ -562,31 +591,107 @@ impl Agent<'_> {
         }
     }
 
-    async fn publish(&mut self, e: Event, received: Option<Instant>) {
-        match serde_json::to_vec(&e) {
-            Ok(json) => match self.events_pub.put(json).await {
-                Ok(()) => {
-                    self.events += 1;
-                    if let Some(at) = received {
-                        if self.latencies.len() == LATENCY_WINDOW {
-                            self.latencies.pop_front();
+    /// Journals the event (when configured) before anything else.
+    async fn journal_append(&mut self, e: &Event) {
+        let Some(j) = self.journal.as_mut() else {
+            return;
+        };
+        match j.append(e) {
+            Ok(()) => {}
+            Err(err) => {
+                if !self.journal_failing {
+                    self.journal_failing = true;
+                    let msg = format!(
+                        "{err}; events are held in memory (up to the limit) and written when the disk takes them; ingestion goes on"
+                    );
+                    tracing::error!("{msg}");
+                    self.fault_alert(msg).await;
+                }
+            }
+        }
+    }
+
+    /// Retries the writes the disk refused.
+    async fn journal_retry(&mut self) {
+        let Some(j) = self.journal.as_mut() else {
+            return;
+        };
+        if j.unwritten() == 0 {
+            return;
+        }
+        match j.retry() {
+            Ok(()) => {
+                self.journal_failing = false;
+                tracing::info!("journal writable again: every held event written");
+            }
+            Err(e) => tracing::debug!(error = %e, "journal still refusing writes"),
+        }
+    }
+
+    /// Publishes `e` on the events key; marks it delivered when a subscriber matched.
+    async fn put_event(&mut self, e: &Event) -> bool {
+        let json = match serde_json::to_vec(e) {
+            Ok(j) => j,
+            Err(err) => {
+                tracing::error!(event_id = e.event_id, error = %err, "event does not serialise");
+                return false;
+            }
+        };
+        match self.events_pub.put(json).await {
+            Ok(()) => {
+                if self.matching {
+                    if let Some(j) = self.journal.as_mut() {
+                        if let Err(err) = j.delivered(e.event_id) {
+                            tracing::warn!(error = %err, "journal: delivered mark not written");
                         }
-                        let d = at.elapsed();
-                        self.latencies.push_back(d);
-                        tracing::debug!(
-                            event_id = e.event_id,
-                            latency_us = d.as_micros() as u64,
-                            "event published"
-                        );
                     }
                 }
-                Err(err) => {
-                    self.publish_errors += 1;
-                    tracing::warn!(event_id = e.event_id, error = %err, "event publication failed");
-                }
-            },
+                true
+            }
             Err(err) => {
-                tracing::error!(event_id = e.event_id, error = %err, "event does not serialise")
+                self.publish_errors += 1;
+                tracing::warn!(event_id = e.event_id, error = %err, "event publication failed");
+                false
+            }
+        }
+    }
+
+    /// A subscriber appeared (or the agent restarted): publish every undelivered event again.
+    async fn republish(&mut self) {
+        let Some(j) = self.journal.as_ref() else {
+            return;
+        };
+        let pending = j.undelivered();
+        if pending.is_empty() {
+            return;
+        }
+        tracing::info!(
+            events = pending.len(),
+            "publishing undelivered events again"
+        );
+        for e in &pending {
+            if self.put_event(e).await {
+                self.republished += 1;
+            }
+        }
+    }
+
+    async fn publish(&mut self, e: Event, received: Option<Instant>) {
+        // On disk before anywhere else (see `journal`).
+        self.journal_append(&e).await;
+        if self.put_event(&e).await {
+            self.events += 1;
+            if let Some(at) = received {
+                if self.latencies.len() == LATENCY_WINDOW {
+                    self.latencies.pop_front();
+                }
+                let d = at.elapsed();
+                self.latencies.push_back(d);
+                tracing::debug!(
+                    event_id = e.event_id,
+                    latency_us = d.as_micros() as u64,
+                    "event published"
+                );
             }
         }
         self.last_event = Some(LastEvent {
@@ -677,6 +782,11 @@ impl Agent<'_> {
         }
         let msg = parts.join("; ");
         self.faults.push(msg.clone());
+        self.fault_alert(msg).await;
+    }
+
+    /// A `fault` alert, stamped with the newest sample time.
+    async fn fault_alert(&mut self, msg: String) {
         let time_ns = self
             .health
             .iter()
@@ -737,6 +847,14 @@ impl Agent<'_> {
                 .map(|e| e.to_string())
                 .collect(),
             health: self.pipeline.health_conditions(),
+            journal: self.journal.as_ref().map(|j| JournalStatus {
+                path: j.path().display().to_string(),
+                undelivered: j.undelivered().len(),
+                unwritten: j.unwritten(),
+                dropped_unwritten: j.dropped_unwritten(),
+                republished: self.republished,
+            }),
+            events_subscribed: self.matching,
             alert_threshold_daf: self.pipeline.alert_threshold_daf(),
         }
     }
@@ -759,7 +877,7 @@ impl Agent<'_> {
 /// are written as events come; the caller owns them and finishes them afterwards, as in
 /// replay. The configuration must have a `[zenoh].bridge_id` and a complete `[bridge]`.
 pub async fn run(
-    cfg: AgentConfig,
+    mut cfg: AgentConfig,
     sinks: &mut [Box<dyn Sink>],
     shutdown: impl Future<Output = ()>,
 ) -> Result<LiveOutcome, LiveError> {
@@ -770,6 +888,22 @@ pub async fn run(
     let zcfg = zenoh_config(&cfg.zenoh)?;
     let capacity = cfg.zenoh.queue_capacity_or_default();
     let id = bridge.id.clone();
+    // The journal first: event ids go on from the last one it holds.
+    let journal = match &cfg.journal.dir {
+        Some(dir) => {
+            let (j, rec) = Journal::open(dir, &cfg.journal)?;
+            tracing::info!(
+                path = %j.path().display(),
+                events = rec.events,
+                undelivered = rec.undelivered,
+                next_event_id = j.next_event_id(),
+                "journal opened"
+            );
+            cfg.pipeline.first_event_id = cfg.pipeline.first_event_id.max(j.next_event_id());
+            Some(j)
+        }
+        None => None,
+    };
     let pipeline = Pipeline::new(cfg, bridge)?;
 
     let session = zenoh::open(zcfg).await.map_err(zerr(
@@ -818,6 +952,15 @@ pub async fn run(
     drop(intake);
     tracing::info!(bridge = %id, zid = %session.zid(), capacity, "live agent running");
 
+    let matching_events = events_pub.matching_listener().await.map_err(zerr(format!(
+        "listen for subscribers of {}",
+        keys::events(&id)
+    )))?;
+    let matching = events_pub
+        .matching_status()
+        .await
+        .map(|m| m.matching())
+        .unwrap_or(false);
     let mut agent = Agent {
         pipeline,
         events_pub,
@@ -835,7 +978,14 @@ pub async fn run(
         sink_error: None,
         reported: (0, 0, 0),
         faults: Vec::new(),
+        journal,
+        matching,
+        journal_failing: false,
+        republished: 0,
     };
+    if agent.matching {
+        agent.republish().await;
+    }
     let mut tick = tokio::time::interval(FAULT_CHECK_PERIOD);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     tokio::pin!(shutdown);
@@ -855,7 +1005,18 @@ pub async fn run(
                     queries_open = false;
                 }
             },
+            m = matching_events.recv_async() => match m {
+                Ok(m) => {
+                    let was = std::mem::replace(&mut agent.matching, m.matching());
+                    tracing::info!(matching = m.matching(), "subscribers of the events key");
+                    if m.matching() && !was {
+                        agent.republish().await;
+                    }
+                }
+                Err(e) => tracing::debug!(error = %e, "matching listener closed"),
+            },
             _ = tick.tick() => {
+                agent.journal_retry().await;
                 agent.check_faults().await;
                 agent.pipeline.tick(now_ns());
                 agent.health_alerts().await;

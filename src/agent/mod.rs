@@ -15,6 +15,7 @@
 //! - [`filter`]: zero-phase Butterworth filtering (forward–backward biquads).
 //! - [`estimate`]: Eq. 8.6/8.4/8.7 and the strain-only (B-WIM style) second estimate.
 //! - [`health`]: stream-health conditions (silent, stuck, saturated, drifting, clocks), debounced.
+//! - [`journal`]: the live agent's event journal (fsync before publish, republish, unique ids).
 //! - [`pipeline`]: batches in, [`crate::signal::Event`]s out, with counters.
 //! - [`replay`]: recordings through the pipeline; [`live`]: Zenoh through the pipeline.
 //! - [`sink`]: table, JSON lines, results MCAP.
@@ -25,6 +26,7 @@ pub mod detect;
 pub mod estimate;
 pub mod filter;
 pub mod health;
+pub mod journal;
 pub mod live;
 pub mod pipeline;
 pub mod replay;

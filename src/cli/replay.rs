@@ -208,11 +208,16 @@ pub fn summary(o: &ReplayOutcome) -> String {
         let tru: Vec<f64> = pairs.iter().map(|p| p.1).collect();
         let err: Vec<f64> = pairs.iter().map(|p| p.2.abs() * 100.0).collect();
         let max_err = err.iter().cloned().fold(0.0, f64::max);
+        // The estimators that produced the events (`dls`, `modal`).
+        let mut used: Vec<&str> = o.events.iter().map(|e| e.estimator.as_str()).collect();
+        used.sort_unstable();
+        used.dedup();
         s.push_str(&format!(
-            "truth: {} vehicles in the recording, {} matched; mean DAF {} (DLS) vs {} (truth); static-moment error mean {} %, max {:.2} %\n",
+            "truth: {} vehicles in the recording, {} matched; mean DAF {} ({}) vs {} (truth); static-moment error mean {} %, max {:.2} %\n",
             o.truth.len(),
             pairs.len(),
             mean(&est),
+            used.join(", "),
             mean(&tru),
             mean_to(&err, 2),
             max_err

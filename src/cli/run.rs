@@ -105,6 +105,8 @@ pub fn run(args: Args) -> Result<(), Failure> {
         // Cannot open the session or declare: an endpoint in use or unreachable.
         Err(e @ LiveError::Zenoh { .. }) => return Err(Failure::config(e)),
         Err(e @ LiveError::Sink(_)) => return Err(Failure::internal(e)),
+        // The journal directory cannot be created, read or written: nothing was run.
+        Err(e @ LiveError::Journal(_)) => return Err(Failure::config(e)),
     };
     if let Some(e) = finish_err {
         return Err(Failure::input(anyhow::anyhow!("writing results: {e}")));

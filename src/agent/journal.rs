@@ -1,0 +1,496 @@
+//! The live agent's event journal: every event is on disk before it is published, so no
+//! vehicle result is lost to a crash, a power cut or a subscriber that is away (issue 6).
+//!
+//! One append-only JSON-lines file, `events.journal` in `[journal].dir`:
+//!
+//! ```text
+//! {"event":{...}}          an event, written and fsync'd before its publication
+//! {"delivered":17}         event 17 was published while a subscriber was matching
+//! {"next_event_id":42}     written by compaction, so ids go on after old lines are dropped
+//! ```
+//!
+//! - **Recovery.** [`Journal::open`] reads the file back: events without a `delivered` line
+//!   are published again (at-least-once; subscribers de-duplicate by `event_id`), and the
+//!   next `event_id` is one past the largest ever written, so ids stay unique across
+//!   restarts. A last line torn by `kill -9` or a power cut (no newline at the end) is cut
+//!   off, with a warning; a damaged line in the middle is reported by file and line and
+//!   skipped, and everything else is kept.
+//! - **Compaction** (rotation): when the file passes `max_bytes`, it is rewritten with only
+//!   the undelivered events and the `next_event_id` line, to a temporary file that is
+//!   fsync'd and renamed over the old one — at every instant one complete journal exists.
+//! - **Disk full.** An append that fails leaves the event in memory (bounded by
+//!   `max_unwritten`), reported by [`Journal::unwritten`]; the caller raises an alert and
+//!   calls [`Journal::retry`] until the disk takes them, so ingestion never stops.
+//!
+//! Plain synchronous file I/O: the owning task of the live agent calls it between
+//! publications (one event per vehicle, a few per minute).
+
+use crate::signal::Event;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, VecDeque};
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+/// File name of the journal in its directory.
+pub const FILE_NAME: &str = "events.journal";
+/// Default size above which the journal is compacted, bytes.
+pub const DEFAULT_MAX_BYTES: u64 = 16 << 20;
+/// Default number of events kept in memory while the disk refuses them.
+pub const DEFAULT_MAX_UNWRITTEN: usize = 100_000;
+
+/// `[journal]`: where the live agent keeps its events (unset: no journal).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JournalConfig {
+    /// Directory of `events.journal` (created if missing). Unset: no journal, no republish.
+    pub dir: Option<PathBuf>,
+    /// Compact above this size, bytes (default 16 MiB).
+    pub max_bytes: Option<u64>,
+    /// Events held in memory while the disk refuses them (default 100 000).
+    pub max_unwritten: Option<usize>,
+}
+
+/// A journal that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum JournalError {
+    /// Reading, writing or syncing failed.
+    #[error("journal {path}: {action}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What was being done.
+        action: &'static str,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(untagged)]
+enum Line {
+    Event { event: Box<Event> },
+    Delivered { delivered: u64 },
+    Next { next_event_id: u64 },
+}
+
+/// What [`Journal::open`] found.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct Recovery {
+    /// Events read back.
+    pub events: usize,
+    /// Of those, not yet delivered (to be published again).
+    pub undelivered: usize,
+    /// Bytes of a torn last line that were cut off.
+    pub torn_bytes: u64,
+    /// Damaged lines skipped, with their place (`file:line: reason`).
+    pub damaged: Vec<String>,
+}
+
+/// The journal (see the module doc).
+#[derive(Debug)]
+pub struct Journal {
+    path: PathBuf,
+    file: File,
+    bytes: u64,
+    max_bytes: u64,
+    /// Size right after the last compaction (compaction waits for twice that).
+    compacted_bytes: u64,
+    max_unwritten: usize,
+    next_event_id: u64,
+    undelivered: BTreeMap<u64, Event>,
+    unwritten: VecDeque<Event>,
+    dropped_unwritten: u64,
+}
+
+fn io<'a>(
+    path: &'a Path,
+    action: &'static str,
+) -> impl FnOnce(std::io::Error) -> JournalError + 'a {
+    move |source| JournalError::Io {
+        path: path.to_path_buf(),
+        action,
+        source,
+    }
+}
+
+impl Journal {
+    /// Opens (or creates) the journal in `dir` and reads it back.
+    pub fn open(dir: &Path, cfg: &JournalConfig) -> Result<(Journal, Recovery), JournalError> {
+        std::fs::create_dir_all(dir).map_err(io(dir, "create the directory"))?;
+        let path = dir.join(FILE_NAME);
+        let mut file = OpenOptions::new()
+            .read(true)
+            .append(true)
+            .create(true)
+            .open(&path)
+            .map_err(io(&path, "open"))?;
+        let mut rec = Recovery::default();
+        let mut undelivered = BTreeMap::new();
+        let mut next = 0u64;
+        let mut good_end = 0u64;
+        {
+            let mut r = BufReader::new(&mut file);
+            r.seek(SeekFrom::Start(0)).map_err(io(&path, "read"))?;
+            let mut buf = Vec::new();
+            let mut pos = 0u64;
+            for lineno in 1.. {
+                buf.clear();
+                let n = r.read_until(b'\n', &mut buf).map_err(io(&path, "read"))?;
+                if n == 0 {
+                    break;
+                }
+                if buf.last() != Some(&b'\n') {
+                    // Torn by a crash mid-write: the event was never published (the fsync
+                    // comes before the publication), so dropping it loses nothing published.
+                    rec.torn_bytes = n as u64;
+                    break;
+                }
+                pos += n as u64;
+                good_end = pos;
+                match serde_json::from_slice::<Line>(&buf) {
+                    Ok(Line::Event { event }) => {
+                        rec.events += 1;
+                        next = next.max(event.event_id.saturating_add(1));
+                        undelivered.insert(event.event_id, *event);
+                    }
+                    Ok(Line::Delivered { delivered }) => {
+                        undelivered.remove(&delivered);
+                    }
+                    Ok(Line::Next { next_event_id }) => next = next.max(next_event_id),
+                    Err(e) => rec
+                        .damaged
+                        .push(format!("{}:{lineno}: {e}", path.display())),
+                }
+            }
+        }
+        if rec.torn_bytes > 0 {
+            tracing::warn!(path = %path.display(), bytes = rec.torn_bytes, "journal: torn last line cut off");
+            file.set_len(good_end)
+                .map_err(io(&path, "cut the torn last line"))?;
+        }
+        for d in &rec.damaged {
+            tracing::warn!(place = %d, "journal: damaged line skipped");
+        }
+        rec.undelivered = undelivered.len();
+        let mut j = Journal {
+            path,
+            file,
+            bytes: good_end,
+            max_bytes: cfg.max_bytes.unwrap_or(DEFAULT_MAX_BYTES),
+            compacted_bytes: 0,
+            max_unwritten: cfg.max_unwritten.unwrap_or(DEFAULT_MAX_UNWRITTEN),
+            next_event_id: next,
+            undelivered,
+            unwritten: VecDeque::new(),
+            dropped_unwritten: 0,
+        };
+        if j.bytes > j.max_bytes {
+            j.compact()?;
+        }
+        Ok((j, rec))
+    }
+
+    /// The journal file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// One past the largest `event_id` ever journaled (0 for a new journal).
+    pub fn next_event_id(&self) -> u64 {
+        self.next_event_id
+    }
+
+    /// Events journaled (or waiting for the disk) and not yet delivered, oldest first.
+    pub fn undelivered(&self) -> Vec<Event> {
+        self.undelivered
+            .values()
+            .chain(self.unwritten.iter())
+            .cloned()
+            .collect()
+    }
+
+    /// Events waiting for the disk.
+    pub fn unwritten(&self) -> usize {
+        self.unwritten.len()
+    }
+
+    /// Events lost because the disk refused them for longer than `max_unwritten` allowed.
+    pub fn dropped_unwritten(&self) -> u64 {
+        self.dropped_unwritten
+    }
+
+    fn write_line(&mut self, line: &Line, sync: bool) -> Result<(), JournalError> {
+        let mut text = serde_json::to_vec(line).unwrap_or_default();
+        text.push(b'\n');
+        let start = self.bytes;
+        let res =
+            self.file
+                .write_all(&text)
+                .and_then(|()| if sync { self.file.sync_data() } else { Ok(()) });
+        if let Err(e) = res {
+            // Leave no partial line behind for the next append to glue onto.
+            let _ = self.file.set_len(start);
+            return Err(io(&self.path, "append")(e));
+        }
+        self.bytes += text.len() as u64;
+        Ok(())
+    }
+
+    /// Journals `e` (fsync'd) before it is published. On a write error the event is kept in
+    /// memory and the error returned; [`Self::retry`] writes it later.
+    pub fn append(&mut self, e: &Event) -> Result<(), JournalError> {
+        self.next_event_id = self.next_event_id.max(e.event_id.saturating_add(1));
+        if !self.unwritten.is_empty() {
+            self.hold(e.clone());
+            return self.retry();
+        }
+        let line = Line::Event {
+            event: Box::new(e.clone()),
+        };
+        match self.write_line(&line, true) {
+            Ok(()) => {
+                self.undelivered.insert(e.event_id, e.clone());
+                self.maybe_compact()
+            }
+            Err(err) => {
+                self.hold(e.clone());
+                Err(err)
+            }
+        }
+    }
+
+    fn hold(&mut self, e: Event) {
+        if self.unwritten.len() >= self.max_unwritten {
+            self.unwritten.pop_front();
+            self.dropped_unwritten += 1;
+        }
+        self.unwritten.push_back(e);
+    }
+
+    /// Writes the events the disk refused before, oldest first; stops at the first error.
+    pub fn retry(&mut self) -> Result<(), JournalError> {
+        while let Some(e) = self.unwritten.front().cloned() {
+            let line = Line::Event {
+                event: Box::new(e.clone()),
+            };
+            self.write_line(&line, true)?;
+            self.unwritten.pop_front();
+            self.undelivered.insert(e.event_id, e);
+        }
+        self.maybe_compact()
+    }
+
+    /// Marks `event_id` delivered (not fsync'd: losing the mark only means one more
+    /// republication).
+    pub fn delivered(&mut self, event_id: u64) -> Result<(), JournalError> {
+        if self.undelivered.remove(&event_id).is_none() {
+            if let Some(k) = self.unwritten.iter().position(|e| e.event_id == event_id) {
+                // Published before it reached the disk: nothing left to keep.
+                self.unwritten.remove(k);
+            }
+            return Ok(());
+        }
+        self.write_line(
+            &Line::Delivered {
+                delivered: event_id,
+            },
+            false,
+        )?;
+        self.maybe_compact()
+    }
+
+    fn maybe_compact(&mut self) -> Result<(), JournalError> {
+        // Above the limit, and at least twice what the last compaction left (many
+        // undelivered events must not make every append a rewrite).
+        if self.bytes > self.max_bytes.max(2 * self.compacted_bytes) {
+            self.compact()?;
+        }
+        Ok(())
+    }
+
+    /// Rewrites the journal with only what is still needed (see the module doc).
+    pub fn compact(&mut self) -> Result<(), JournalError> {
+        let tmp = self.path.with_extension("journal.tmp");
+        let mut text = Vec::new();
+        let mut push = |l: &Line| {
+            text.extend(serde_json::to_vec(l).unwrap_or_default());
+            text.push(b'\n');
+        };
+        push(&Line::Next {
+            next_event_id: self.next_event_id,
+        });
+        for e in self.undelivered.values() {
+            push(&Line::Event {
+                event: Box::new(e.clone()),
+            });
+        }
+        let write = || -> std::io::Result<File> {
+            let mut f = File::create(&tmp)?;
+            f.write_all(&text)?;
+            f.sync_all()?;
+            Ok(f)
+        };
+        write().map_err(io(&tmp, "write the compacted journal"))?;
+        std::fs::rename(&tmp, &self.path)
+            .map_err(io(&self.path, "replace with the compacted journal"))?;
+        if let Some(dir) = self.path.parent() {
+            if let Ok(d) = File::open(dir) {
+                let _ = d.sync_all();
+            }
+        }
+        self.file = OpenOptions::new()
+            .append(true)
+            .open(&self.path)
+            .map_err(io(&self.path, "reopen after compaction"))?;
+        self.bytes = text.len() as u64;
+        self.compacted_bytes = self.bytes;
+        tracing::info!(path = %self.path.display(), bytes = self.bytes, undelivered = self.undelivered.len(), "journal compacted");
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ev(id: u64) -> Event {
+        Event {
+            bridge: "b1".into(),
+            event_id: id,
+            start_time_ns: id * 10,
+            end_time_ns: id * 10 + 5,
+            peak_time_ns: id * 10 + 2,
+            strain_peak_ue: 20.0,
+            baseline_ue: 0.5,
+            accel_at_peak_mps2: 0.05,
+            total_moment_nm: 1.0e6,
+            dynamic_moment_nm: 5.0e4,
+            static_moment_nm: 9.5e5,
+            daf: Some(1.05),
+            daf_strain_only: None,
+            fn_hz: 3.4,
+            estimator: "dls".into(),
+            flags: vec![],
+        }
+    }
+
+    fn ids(j: &Journal) -> Vec<u64> {
+        j.undelivered().iter().map(|e| e.event_id).collect()
+    }
+
+    #[test]
+    fn undelivered_events_and_ids_survive_a_restart() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = JournalConfig::default();
+        let (mut j, rec) = Journal::open(dir.path(), &cfg).unwrap();
+        assert_eq!((rec.events, j.next_event_id()), (0, 0));
+        for id in 0..5 {
+            j.append(&ev(id)).unwrap();
+        }
+        j.delivered(0).unwrap();
+        j.delivered(2).unwrap();
+        drop(j);
+        let (j, rec) = Journal::open(dir.path(), &cfg).unwrap();
+        assert_eq!(rec.events, 5);
+        assert_eq!(rec.undelivered, 3);
+        assert_eq!(ids(&j), vec![1, 3, 4]);
+        assert_eq!(j.next_event_id(), 5);
+        assert_eq!(j.undelivered()[0], ev(1), "events come back bit for bit");
+    }
+
+    #[test]
+    fn a_torn_last_line_is_cut_and_a_damaged_line_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = JournalConfig::default();
+        let (mut j, _) = Journal::open(dir.path(), &cfg).unwrap();
+        j.append(&ev(0)).unwrap();
+        j.append(&ev(1)).unwrap();
+        let path = j.path().to_path_buf();
+        drop(j);
+        // A damaged line in the middle, and half a line at the end (kill -9 mid-write).
+        let mut f = OpenOptions::new().append(true).open(&path).unwrap();
+        f.write_all(b"{\"event\": 12\n").unwrap();
+        let whole = serde_json::to_string(&Line::Event {
+            event: Box::new(ev(2)),
+        })
+        .unwrap();
+        f.write_all(&whole.as_bytes()[..whole.len() / 2]).unwrap();
+        drop(f);
+        let (mut j, rec) = Journal::open(dir.path(), &cfg).unwrap();
+        assert_eq!(rec.events, 2);
+        assert_eq!(rec.torn_bytes as usize, whole.len() / 2);
+        assert_eq!(rec.damaged.len(), 1);
+        assert!(
+            rec.damaged[0].contains("events.journal:3:"),
+            "{:?}",
+            rec.damaged
+        );
+        assert_eq!(ids(&j), vec![0, 1]);
+        // Appends go on from a clean line end.
+        j.append(&ev(2)).unwrap();
+        drop(j);
+        let (j, rec) = Journal::open(dir.path(), &cfg).unwrap();
+        assert_eq!((rec.torn_bytes, ids(&j)), (0, vec![0, 1, 2]));
+    }
+
+    #[test]
+    fn compaction_keeps_only_what_is_needed_and_ids_go_on() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = JournalConfig {
+            max_bytes: Some(4000),
+            ..JournalConfig::default()
+        };
+        let (mut j, _) = Journal::open(dir.path(), &cfg).unwrap();
+        let mut written = 0u64;
+        for id in 0..200 {
+            let before = j.bytes;
+            j.append(&ev(id)).unwrap();
+            written += j.bytes.saturating_sub(before);
+            if id % 10 != 7 {
+                j.delivered(id).unwrap();
+            }
+        }
+        let len = std::fs::metadata(j.path()).unwrap().len();
+        assert_eq!(len, j.bytes);
+        // 20 undelivered events of ~330 bytes stay; the rest was compacted away.
+        assert!(
+            len < 2 * 20 * 400 && len * 4 < written,
+            "{len} bytes of {written}"
+        );
+        drop(j);
+        let (j, _) = Journal::open(dir.path(), &cfg).unwrap();
+        let want: Vec<u64> = (0..200).filter(|id| id % 10 == 7).collect();
+        assert_eq!(ids(&j), want);
+        assert_eq!(j.next_event_id(), 200);
+        assert!(!dir.path().join("events.journal.tmp").exists());
+    }
+
+    #[test]
+    fn a_refusing_disk_keeps_events_in_memory_until_it_takes_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let (mut j, _) = Journal::open(dir.path(), &JournalConfig::default()).unwrap();
+        j.append(&ev(0)).unwrap();
+        // /dev/full refuses every write with ENOSPC, as a full disk does.
+        let good = std::mem::replace(
+            &mut j.file,
+            OpenOptions::new().write(true).open("/dev/full").unwrap(),
+        );
+        let e = j.append(&ev(1)).unwrap_err().to_string();
+        assert!(e.contains("events.journal: append"), "{e}");
+        assert!(j.append(&ev(2)).is_err());
+        assert_eq!(j.unwritten(), 2);
+        assert_eq!(
+            ids(&j),
+            vec![0, 1, 2],
+            "nothing lost while the disk is full"
+        );
+        // Space returns.
+        j.file = good;
+        j.retry().unwrap();
+        assert_eq!(j.unwritten(), 0);
+        drop(j);
+        let (j, _) = Journal::open(dir.path(), &JournalConfig::default()).unwrap();
+        assert_eq!(ids(&j), vec![0, 1, 2]);
+    }
+}
