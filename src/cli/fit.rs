@@ -24,14 +24,12 @@ pub struct Args {
 pub fn run(args: Args) -> Result<(), Failure> {
     let path = args.dir.join("study.csv");
     let rows = read_study(&path).map_err(Failure::input)?;
-    let fits: Vec<fit::Fit> = (1..=3).filter_map(|k| fit::fit(&rows, k)).collect();
-    if fits.len() != 3 {
-        return Err(Failure::input(anyhow::anyhow!(
-            "{}: too few or degenerate rows to fit ({} rows)",
-            path.display(),
-            rows.len()
-        )));
-    }
+    let summary = fit::summarise(&rows, args.exponent).map_err(|e| match e {
+        fit::FitError::Exponent(_) => Failure::config(e),
+        fit::FitError::Degenerate { .. } => {
+            Failure::input(anyhow::Error::new(e).context(path.display().to_string()))
+        }
+    })?;
     println!(
         "DLS fit to {} crossings (thesis Table 8.2/8.3 in brackets: k = 2 wins)",
         rows.len()
@@ -39,7 +37,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
     println!(
         "  k          a            b      RMSE folds (kN·m)                        mean    AIC"
     );
-    for f in &fits {
+    for f in &summary.fits {
         let folds: Vec<String> = f
             .fold_rmse
             .iter()
@@ -55,38 +53,22 @@ pub fn run(args: Args) -> Result<(), Failure> {
             f.aic
         );
     }
-    let best = fits
-        .iter()
-        .min_by(|a, b| a.mean_rmse.total_cmp(&b.mean_rmse))
-        .map(|f| f.k)
-        .unwrap_or(2);
-    let chosen = fits
-        .iter()
-        .find(|f| f.k == args.exponent.unwrap_or(best))
-        .ok_or_else(|| Failure::config(anyhow::anyhow!("--exponent must be 1, 2 or 3")))?;
+    let chosen = summary.chosen();
     println!(
         "  k = {}: a = {:.4e} (95 % CI {:.4e}–{:.4e}), b = {:+.5} (95 % CI {:+.5}–{:+.5}); Eq. 8.4: a = 1.81e7 (1.79e7–1.83e7), b = −0.0171 (−0.0185–−0.0157)",
         chosen.k, chosen.a, chosen.a_ci.0, chosen.a_ci.1, chosen.b, chosen.b_ci.0, chosen.b_ci.1
     );
     println!("per-bridge correlation of dynamic moment and acceleration (Table 8.1):");
-    for (s, r, n) in fit::per_bridge_correlation(&rows) {
+    for (s, r, n) in &summary.correlations {
         println!("  {s:>4} m  r = {r:.2}  ({n} crossings)");
     }
     println!("mean DAF by GVM (5 t bins centred on the value; Table 7.1):");
-    let mut bins: std::collections::BTreeMap<i64, (f64, usize)> = Default::default();
-    for r in &rows {
-        let e = bins
-            .entry(((r.gvm_t + 2.5) / 5.0).floor() as i64 * 5)
-            .or_default();
-        e.0 += r.daf;
-        e.1 += 1;
-    }
-    for (g, (sum, n)) in &bins {
-        println!("  {g:>3} t  {:.4}  ({n} crossings)", sum / *n as f64);
+    for b in &summary.gvm_bins {
+        println!("  {:>3} t  {:.4}  ({} crossings)", b.gvm_t, b.mean_daf, b.n);
     }
     println!(
         "  all    {:.4}  ({} crossings)",
-        rows.iter().map(|r| r.daf).sum::<f64>() / rows.len().max(1) as f64,
+        summary.mean_daf,
         rows.len()
     );
     if !args.cross.is_empty() {

@@ -194,6 +194,106 @@ pub fn per_bridge_correlation(rows: &[Row]) -> Vec<(f64, f64, usize)> {
         .collect()
 }
 
+/// Mean DAF of one GVM bin (Table 7.1).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GvmBin {
+    /// Bin centre, t (bins are 5 t wide, centred on the value).
+    pub gvm_t: i64,
+    /// Mean DAF of the crossings in the bin.
+    pub mean_daf: f64,
+    /// Crossings in the bin.
+    pub n: usize,
+}
+
+/// Mean DAF by GVM in 5 t bins centred on multiples of 5 t (Table 7.1).
+pub fn daf_by_gvm_bin(rows: &[Row]) -> Vec<GvmBin> {
+    let mut bins: std::collections::BTreeMap<i64, (f64, usize)> = Default::default();
+    for r in rows {
+        let e = bins
+            .entry(((r.gvm_t + 2.5) / 5.0).floor() as i64 * 5)
+            .or_default();
+        e.0 += r.daf;
+        e.1 += 1;
+    }
+    bins.into_iter()
+        .map(|(gvm_t, (sum, n))| GvmBin {
+            gvm_t,
+            mean_daf: sum / n as f64,
+            n,
+        })
+        .collect()
+}
+
+/// Everything `daf fit` prints and `daf report` shows: the three fits, the chosen one, the
+/// per-bridge correlations and the GVM table, computed once so both show the same numbers.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Crossings in the study.
+    pub n: usize,
+    /// Fits for k = 1, 2, 3.
+    pub fits: Vec<Fit>,
+    /// Exponent of the fit with the lowest mean CV RMSE.
+    pub best_k: u32,
+    /// Exponent chosen (the best unless asked otherwise).
+    pub chosen_k: u32,
+    /// Per-span correlation: (span m, r, crossings) (Table 8.1).
+    pub correlations: Vec<(f64, f64, usize)>,
+    /// Mean DAF by GVM bin (Table 7.1).
+    pub gvm_bins: Vec<GvmBin>,
+    /// Mean DAF over all crossings.
+    pub mean_daf: f64,
+}
+
+/// Why a study cannot be summarised.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FitError {
+    /// Too few rows, or all at one fn/acceleration.
+    #[error("too few or degenerate rows to fit ({rows} rows)")]
+    Degenerate {
+        /// Rows in the study.
+        rows: usize,
+    },
+    /// The requested exponent is not 1, 2 or 3.
+    #[error("exponent must be 1, 2 or 3, not {0}")]
+    Exponent(u32),
+}
+
+impl Summary {
+    /// The chosen fit.
+    pub fn chosen(&self) -> &Fit {
+        self.fits
+            .iter()
+            .find(|f| f.k == self.chosen_k)
+            .unwrap_or(&self.fits[0])
+    }
+}
+
+/// Fit k = 1, 2, 3 and tabulate a study; `exponent` overrides the choice by CV RMSE.
+pub fn summarise(rows: &[Row], exponent: Option<u32>) -> Result<Summary, FitError> {
+    let fits: Vec<Fit> = (1..=3).filter_map(|k| fit(rows, k)).collect();
+    if fits.len() != 3 {
+        return Err(FitError::Degenerate { rows: rows.len() });
+    }
+    let best_k = fits
+        .iter()
+        .min_by(|a, b| a.mean_rmse.total_cmp(&b.mean_rmse))
+        .map(|f| f.k)
+        .unwrap_or(2);
+    let chosen_k = exponent.unwrap_or(best_k);
+    if !(1..=3).contains(&chosen_k) {
+        return Err(FitError::Exponent(chosen_k));
+    }
+    Ok(Summary {
+        n: rows.len(),
+        fits,
+        best_k,
+        chosen_k,
+        correlations: per_bridge_correlation(rows),
+        gvm_bins: daf_by_gvm_bin(rows),
+        mean_daf: rows.iter().map(|r| r.daf).sum::<f64>() / rows.len().max(1) as f64,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
