@@ -3,6 +3,7 @@
 mod agent_accuracy;
 mod live;
 mod replay_bad_input;
+mod report;
 mod simulate;
 mod study;
 mod vbi_verification;

@@ -12,6 +12,7 @@
 
 pub mod fit;
 pub mod replay;
+pub mod report;
 pub mod run;
 pub mod simulate;
 pub mod study;
@@ -90,6 +91,8 @@ pub enum Command {
     Study(study::Args),
     /// Fit the Dynamic Load Signature to a study (k = 1, 2, 3; CV RMSE, AIC, intervals).
     Fit(fit::Args),
+    /// Figures (SVG, PNG) and an index.html of a study, with the tables of `daf fit`.
+    Report(report::Args),
     /// Section 8.6.1: simulate BD7 on Vransko and check the DLS method against the VBI.
     Validate(validate::Args),
 }
@@ -103,6 +106,7 @@ pub fn dispatch(cli: Cli) -> Result<(), Failure> {
         Command::ValidateConfig(a) => validate_config::run(a),
         Command::Study(a) => study::run(a),
         Command::Fit(a) => fit::run(a),
+        Command::Report(a) => report::run(a),
         Command::Validate(a) => validate::run(a),
     }
 }

@@ -5,6 +5,7 @@
 //! (Table 8.2), AIC (Eq. 8.3, Table 8.3) and 95 % confidence intervals of a and b.
 
 pub mod fit;
+pub mod report;
 
 use crate::vbi::beam::Beam;
 use crate::vbi::fleet::FleetGenerator;
