@@ -231,7 +231,7 @@ fn rewrite(
                 written += 1;
                 continue;
             }
-            Payload::Json(_) => continue,
+            Payload::Json(_) | Payload::Vehicle(_) => continue,
         };
         written += 1;
         match e {
@@ -300,7 +300,7 @@ fn rewrite_raw(
         let data = match &it.payload {
             Payload::Batch(_, b) => serde_json::to_vec(b).unwrap(),
             Payload::Truth(t) => serde_json::to_vec(t).unwrap(),
-            Payload::Json(_) => continue,
+            Payload::Json(_) | Payload::Vehicle(_) => continue,
         };
         put(&mut w, &it.topic, "json", it.log_time_ns, &data);
         index += 1;

@@ -79,7 +79,7 @@ fn read(path: &Path) -> Read {
             Payload::Batch(Channel::Accel, b) => r.accel.push(b),
             Payload::Truth(t) => r.truth.push(t),
             Payload::Json(v) if item.topic.ends_with("/truth/midspan") => r.series.push(v),
-            Payload::Json(_) => {}
+            Payload::Json(_) | Payload::Vehicle(_) => {}
         }
     }
     // Channel metadata through the mcap crate's summary.

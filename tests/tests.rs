@@ -7,3 +7,4 @@ mod report;
 mod simulate;
 mod study;
 mod vbi_verification;
+mod vehicles;

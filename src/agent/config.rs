@@ -31,6 +31,8 @@ pub struct AgentConfig {
     pub pipeline: PipelineConfig,
     /// The live edge of `daf run`: Zenoh session, keys and intake queue (unused by replay).
     pub zenoh: ZenohConfig,
+    /// Signatures per vehicle class, chosen by `bridge/{id}/vehicles` (`agent::vehicles`).
+    pub vehicles: super::vehicles::VehiclesConfig,
 }
 
 /// Values that replace the recording's `bridge` metadata when set.
@@ -739,6 +741,7 @@ impl AgentConfig {
             }
         }
 
+        c.0.extend(self.vehicles.validate());
         if c.0.is_empty() {
             Ok(())
         } else {

@@ -17,6 +17,7 @@
 //! - [`pipeline`]: batches in, [`crate::signal::Event`]s out, with counters.
 //! - [`replay`]: recordings through the pipeline; [`live`]: Zenoh through the pipeline.
 //! - [`sink`]: table, JSON lines, results MCAP.
+//! - [`vehicles`]: per-class signatures chosen by the vehicle-information stream.
 
 pub mod align;
 pub mod config;
@@ -27,6 +28,7 @@ pub mod live;
 pub mod pipeline;
 pub mod replay;
 pub mod sink;
+pub mod vehicles;
 
 /// Conditions attached to an event (its `flags`, as snake_case strings).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -51,6 +53,11 @@ pub enum Flag {
     AccelUnavailable,
     /// The DAF is above the configured alert threshold.
     OverAlertThreshold,
+    /// Per-class signatures are configured but the event has no vehicle record, or its class
+    /// has no signature: the default signature was used (see [`vehicles`]).
+    ClassUnknownDefaultSignature,
+    /// More than one vehicle record matched the event; the one nearest the peak was used.
+    MultipleVehicleRecords,
 }
 
 impl Flag {
@@ -67,6 +74,8 @@ impl Flag {
             Flag::AccelOutsideEnvelope => "accel_outside_envelope",
             Flag::AccelUnavailable => "accel_unavailable",
             Flag::OverAlertThreshold => "over_alert_threshold",
+            Flag::ClassUnknownDefaultSignature => "class_unknown_default_signature",
+            Flag::MultipleVehicleRecords => "multiple_vehicle_records",
         }
     }
 }

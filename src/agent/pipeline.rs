@@ -19,8 +19,9 @@ use super::align::{AccelHistory, AlignError};
 use super::config::{AgentConfig, ConfigError};
 use super::detect::{DetectError, DetectedEvent, Detector};
 use super::estimate::Estimator;
+use super::vehicles::ClassSignatures;
 use super::{s_to_ns, Flag};
-use crate::signal::{Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch};
+use crate::signal::{Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, VehicleRecord};
 use serde::Serialize;
 use std::collections::VecDeque;
 
@@ -125,6 +126,7 @@ pub struct Pipeline {
     detector: Detector,
     accel: AccelHistory,
     estimator: Estimator,
+    signatures: ClassSignatures,
     alert_threshold_daf: f64,
     accel_wait_ns: u64,
     pending: VecDeque<DetectedEvent>,
@@ -157,6 +159,7 @@ impl Pipeline {
             )
             .with_clock_resync_s(cfg.pipeline.clock_resync_s),
             estimator: Estimator::new(&bridge, &cfg.estimator),
+            signatures: ClassSignatures::new(&bridge, &cfg),
             alert_threshold_daf: cfg.alert.threshold_daf(bridge.span_m),
             accel_wait_ns: s_to_ns(cfg.pipeline.accel_wait_s),
             pending: VecDeque::new(),
@@ -243,6 +246,12 @@ impl Pipeline {
         self.drain(false)
     }
 
+    /// Feeds one vehicle-information record (`bridge/{id}/vehicles`), matched by time to the
+    /// events still to come ([`super::vehicles`]).
+    pub fn push_vehicle(&mut self, rec: VehicleRecord) {
+        self.signatures.push(rec);
+    }
+
     /// End of stream: closes an open event (flag `truncated`) and emits every waiting
     /// event, with the acceleration there is.
     pub fn finish(&mut self) -> Vec<Event> {
@@ -290,7 +299,7 @@ impl Pipeline {
     }
 
     fn emit(&mut self, ev: DetectedEvent, accel: Option<f64>) -> Event {
-        let est = self.estimator.estimate(&ev, accel);
+        let (est, class) = self.signatures.estimate(&self.estimator, &ev, accel);
         let mut flags: Vec<Flag> = ev.flags.iter().chain(&est.flags).copied().collect();
         if est.daf.is_some_and(|d| d > self.alert_threshold_daf) {
             flags.push(Flag::OverAlertThreshold);
@@ -321,6 +330,7 @@ impl Pipeline {
             fn_hz: self.estimator.fn_hz(),
             estimator: "dls".into(),
             flags: flags.iter().map(|f| f.as_str().to_string()).collect(),
+            class,
         }
     }
 }

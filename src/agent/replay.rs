@@ -11,7 +11,9 @@ use super::config::{AgentConfig, ConfigError};
 use super::pipeline::{daf_alert, Counters, Pipeline, PipelineError};
 use super::sink::{Sink, SinkError};
 use crate::recording::{wav::WavReader, Payload, ReaderOptions, RecordingError, RecordingReader};
-use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, Truth};
+use crate::signal::{
+    keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, Truth, VehicleRecord,
+};
 use std::path::{Path, PathBuf};
 
 /// Errors that stop a replay before it starts.
@@ -71,6 +73,7 @@ enum Source {
 enum Item {
     Batch(Channel, SampleBatch),
     Truth(Truth),
+    Vehicle(VehicleRecord),
     Skip,
 }
 
@@ -123,6 +126,7 @@ impl Source {
                 res.map(|it| match it.payload {
                     Payload::Batch(c, b) => Item::Batch(c, b),
                     Payload::Truth(t) => Item::Truth(t),
+                    Payload::Vehicle(v) => Item::Vehicle(v),
                     Payload::Json(_) => Item::Skip,
                 })
             }),
@@ -296,6 +300,7 @@ pub fn replay(
                     }
                     out.truth.push(t)
                 }
+                Ok(Item::Vehicle(v)) => pipeline.push_vehicle(v),
                 Ok(Item::Skip) => {}
                 Err(e) => {
                     let fatal = is_fatal(&e);

@@ -47,6 +47,10 @@ pub struct Args {
     /// Midspan histories of a single crossing at every solver step, as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub timeseries: Option<PathBuf>,
+    /// Also write `bridge/{id}/vehicles`: each vehicle's class when it enters the bridge
+    /// (what a camera or WIM station would report), for per-class signatures.
+    #[arg(long)]
+    pub vehicles_stream: bool,
 }
 
 fn failure(e: SimulateError) -> Failure {
@@ -90,6 +94,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
         mcap: args.out,
         wav_dir: args.wav,
         timeseries: args.timeseries,
+        vehicles_stream: args.vehicles_stream,
     };
     let s = simulate::run(&plan, &out).map_err(failure)?;
     let wall = started.elapsed().as_secs_f64();

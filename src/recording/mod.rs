@@ -10,7 +10,10 @@
 //!   `log_time = publish_time = t0_ns`; their channel metadata give `unit`, `sensor`, `rate_hz`
 //!   and `quantity`;
 //! - other topics (truth records, the truth time series, events, alerts) are JSON messages with
-//!   a JSON Schema each ([`schemas::TRUTH`], [`schemas::TRUTH_SAMPLE`], [`schemas::EVENT`]).
+//!   a JSON Schema each ([`schemas::TRUTH`], [`schemas::TRUTH_SAMPLE`], [`schemas::EVENT`]);
+//! - the optional `/bridge/{id}/vehicles` topic carries vehicle-information records
+//!   ([`schemas::VEHICLE`]: class and time, as a WIM station or camera would publish them)
+//!   with `log_time = time_ns`.
 //!
 //! Same calls give identical bytes: nothing depends on the wall clock, the machine's core count
 //! (zstd runs single-threaded) or hash-map order.
@@ -96,6 +99,11 @@ pub enum TopicKind {
         /// Bridge id from the topic.
         bridge: String,
     },
+    /// `bridge/{id}/vehicles`: vehicle-information records.
+    Vehicles {
+        /// Bridge id from the topic.
+        bridge: String,
+    },
     /// Anything else.
     Other,
 }
@@ -113,6 +121,9 @@ impl TopicKind {
             ["bridge", id, "midspan", "accel"] if !id.is_empty() => TopicKind::Samples {
                 bridge: (*id).to_string(),
                 channel: Channel::Accel,
+            },
+            ["bridge", id, "vehicles"] if !id.is_empty() => TopicKind::Vehicles {
+                bridge: (*id).to_string(),
             },
             ["sim", id, "truth", "crossings"] if !id.is_empty() => TopicKind::Truth {
                 bridge: (*id).to_string(),

@@ -5,7 +5,8 @@
 //! # What it yields
 //! Every message in file order as an [`Item`]: sample batches of **any** bridge id
 //! (`bridge/*/midspan/strain|accel`) as [`Payload::Batch`], truth records
-//! (`sim/*/truth/crossings`) as [`Payload::Truth`], and any other JSON message as
+//! (`sim/*/truth/crossings`) as [`Payload::Truth`], vehicle-information records
+//! (`bridge/*/vehicles`) as [`Payload::Vehicle`], and any other JSON message as
 //! [`Payload::Json`] (unless [`ReaderOptions::decode_other`] is off). Messages on other topics with a non-JSON `message_encoding` (foreign
 //! files) are skipped and counted ([`RecordingReader::skipped`]); their index is still used,
 //! so `Item::index` is the message's position among all messages of the file.
@@ -38,7 +39,7 @@
 //! - Damage before the first message makes [`RecordingReader::open`] fail.
 
 use super::{RecordingError, TopicKind};
-use crate::signal::{BridgeInfo, Channel, SampleBatch, Truth};
+use crate::signal::{BridgeInfo, Channel, SampleBatch, Truth, VehicleRecord};
 use mcap::records::{op, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use std::collections::HashMap;
@@ -53,6 +54,8 @@ pub enum Payload {
     Batch(Channel, SampleBatch),
     /// A truth record on `sim/{id}/truth/crossings`.
     Truth(Truth),
+    /// A vehicle-information record on `bridge/{id}/vehicles`.
+    Vehicle(VehicleRecord),
     /// Any other JSON message (events, alerts, truth time series, ...).
     Json(serde_json::Value),
 }
@@ -454,6 +457,14 @@ impl State {
                 serde_json::from_slice(data)
                     .map_err(|e| payload_err("a truth record", e.to_string()))?,
             ),
+            TopicKind::Vehicles { .. } => {
+                Payload::Vehicle(serde_json::from_slice(data).map_err(|e| {
+                    payload_err(
+                        "a vehicle record {time_ns, class, vehicle_id}",
+                        e.to_string(),
+                    )
+                })?)
+            }
             TopicKind::Other => Payload::Json(
                 serde_json::from_slice(data).map_err(|e| payload_err("JSON", e.to_string()))?,
             ),
@@ -562,6 +573,7 @@ mod tests {
             fn_hz: 3.39,
             estimator: "dls".into(),
             flags: vec!["gap".into()],
+            class: None,
         };
         w.write_json(ev, 2, &event).unwrap();
         w.finish().unwrap().messages

@@ -93,12 +93,30 @@ pub const EVENT: &str = r#"{
     "daf_strain_only": { "type": ["number", "null"] },
     "fn_hz": { "type": "number" },
     "estimator": { "type": "string" },
-    "flags": { "type": "array", "items": { "type": "string" } }
+    "flags": { "type": "array", "items": { "type": "string" } },
+    "class": { "type": ["string", "null"], "description": "class whose signature was used; null: the default" }
   },
   "required": ["bridge", "event_id", "start_time_ns", "end_time_ns", "peak_time_ns",
                "strain_peak_ue", "baseline_ue", "accel_at_peak_mps2", "total_moment_nm",
                "dynamic_moment_nm", "static_moment_nm", "daf", "daf_strain_only", "fn_hz",
-               "estimator", "flags"]
+               "estimator", "flags", "class"]
+}"#;
+
+/// Schema name of [`VEHICLE`].
+pub const VEHICLE_NAME: &str = "daf.VehicleRecord";
+/// [`crate::signal::VehicleRecord`]: which class of vehicle passed and when
+/// (`bridge/{id}/vehicles`, from a WIM station or camera; `daf simulate --vehicles-stream`).
+pub const VEHICLE: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "daf.VehicleRecord",
+  "description": "A vehicle seen by a WIM station or camera: its class and when (sensor clock).",
+  "type": "object",
+  "properties": {
+    "time_ns": { "type": "integer", "minimum": 0 },
+    "class": { "type": "string" },
+    "vehicle_id": { "type": ["string", "null"] }
+  },
+  "required": ["time_ns", "class", "vehicle_id"]
 }"#;
 
 /// Schema name of [`ALERT`].
@@ -217,6 +235,16 @@ mod tests {
                 fn_hz: 3.0,
                 estimator: "dls".into(),
                 flags: vec![],
+                class: Some("sa6".into()),
+            })
+            .unwrap(),
+        );
+        check(
+            VEHICLE,
+            serde_json::to_value(crate::signal::VehicleRecord {
+                time_ns: 0,
+                class: "sa6".into(),
+                vehicle_id: Some("7".into()),
             })
             .unwrap(),
         );

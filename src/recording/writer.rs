@@ -279,6 +279,16 @@ impl RecordingWriter {
         )
     }
 
+    /// Registers `bridge/{id}/vehicles` with the [`schemas::VEHICLE`] schema.
+    pub fn add_vehicles_channel(&mut self, bridge_id: &str) -> Result<ChannelId, RecordingError> {
+        check_bridge_id(&self.path, bridge_id)?;
+        self.add_json_channel(
+            &keys::topic(&keys::vehicles(bridge_id)),
+            schemas::VEHICLE_NAME,
+            schemas::VEHICLE,
+        )
+    }
+
     fn add_channel(
         &mut self,
         topic: &str,

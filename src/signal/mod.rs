@@ -33,6 +33,10 @@ pub mod keys {
     pub fn status(bridge: &str) -> String {
         format!("bridge/{bridge}/daf/status")
     }
+    /// Vehicle information (class, from a WIM or camera), one record per vehicle.
+    pub fn vehicles(bridge: &str) -> String {
+        format!("bridge/{bridge}/vehicles")
+    }
     /// Simulator ground truth, one record per vehicle.
     pub fn truth(bridge: &str) -> String {
         format!("sim/{bridge}/truth/crossings")
@@ -251,6 +255,26 @@ pub struct Event {
     pub estimator: String,
     /// Conditions worth knowing (multiple presence, saturation, gap, envelope, ...).
     pub flags: Vec<String>,
+    /// Vehicle class whose signature gave `dynamic_moment_nm` (from `bridge/{id}/vehicles`);
+    /// `None`: the default signature (see `agent::vehicles`).
+    #[serde(default)]
+    pub class: Option<String>,
+}
+
+/// One vehicle-information record (`bridge/{id}/vehicles`, JSON), e.g. from a WIM station or
+/// a camera: which class of vehicle passed and when. Matched to events by time
+/// (`agent::vehicles`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleRecord {
+    /// When the vehicle was seen (sensor clock, like `t0_ns` of the samples), ns.
+    pub time_ns: u64,
+    /// Vehicle class (`bd7`, `sa6`, `sa5`, ...), matched case-insensitively to the
+    /// configured signatures.
+    pub class: String,
+    /// Identifier given by the source, if any.
+    #[serde(default)]
+    pub vehicle_id: Option<String>,
 }
 
 /// Reads a number or `null` (written for an undefined value, e.g. no acceleration) as NaN.

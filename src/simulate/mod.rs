@@ -137,6 +137,10 @@ pub struct Outputs {
     pub wav_dir: Option<PathBuf>,
     /// `--timeseries FILE.csv`: midspan histories of a single crossing at every solver step.
     pub timeseries: Option<PathBuf>,
+    /// `--vehicles-stream`: also write `bridge/{id}/vehicles`, one record per vehicle (its
+    /// class, at the instant its front axle enters the bridge, like a camera there) from the
+    /// ground truth. Off by default, so recordings without the stream stay as they were.
+    pub vehicles_stream: bool,
 }
 
 /// What a run wrote.
@@ -251,6 +255,8 @@ struct BatchBuf {
 
 struct Sinks {
     mcap: Option<(RecordingWriter, ChannelId, ChannelId, ChannelId, ChannelId)>,
+    /// `bridge/{id}/vehicles` in the MCAP, with `--vehicles-stream`.
+    vehicles: Option<ChannelId>,
     wav: Option<WavExport>,
     csv: Option<std::io::BufWriter<std::fs::File>>,
     csv_path: PathBuf,
@@ -339,9 +345,17 @@ fn run_inner(plan: &Plan, out: &Outputs, cleanup: &mut Cleanup) -> Result<Summar
             )?;
             let truth = w.add_truth_channel(&id)?;
             let series = w.add_truth_series_channel(&id)?;
-            Some((w, strain, accel, truth, series))
+            let vehicles = match out.vehicles_stream {
+                true => Some(w.add_vehicles_channel(&id)?),
+                false => None,
+            };
+            Some(((w, strain, accel, truth, series), vehicles))
         }
         None => None,
+    };
+    let (mcap, vehicles) = match mcap {
+        Some((m, v)) => (Some(m), v),
+        None => (None, None),
     };
     let wav = match &out.wav_dir {
         Some(dir) => {
@@ -379,6 +393,7 @@ fn run_inner(plan: &Plan, out: &Outputs, cleanup: &mut Cleanup) -> Result<Summar
     };
     let mut sinks = Sinks {
         mcap,
+        vehicles,
         wav,
         csv,
         csv_path,
@@ -615,6 +630,16 @@ fn run_inner(plan: &Plan, out: &Outputs, cleanup: &mut Cleanup) -> Result<Summar
 fn write_truth(sinks: &mut Sinks, truth: &Truth) -> Result<(), SimulateError> {
     if let Some((w, _, _, ch, _)) = &mut sinks.mcap {
         w.write_json(*ch, truth.peak_time_ns, truth)?;
+        if let Some(v) = sinks.vehicles {
+            // What a camera at the bridge entry would report (written with the truth, so it
+            // is in the file before the event it belongs to is complete).
+            let rec = crate::signal::VehicleRecord {
+                time_ns: truth.enter_time_ns,
+                class: truth.class.clone(),
+                vehicle_id: Some(truth.vehicle_id.to_string()),
+            };
+            w.write_json(v, rec.time_ns, &rec)?;
+        }
     }
     Ok(())
 }
