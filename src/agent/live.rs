@@ -8,8 +8,13 @@
 //!                              ├─ try_send ──>│     └─> per event: put bridge/{id}/daf/events
 //!  bridge/{id}/midspan/accel  ─┘ (bounded     │                    put bridge/{id}/daf/alerts (over threshold)
 //!                                 mpsc)       │                    local sinks (table/jsonl/MCAP)
+//!  bridge/{id}/vehicles ── decode, try_send (own queue) ─> Pipeline::push_vehicle
 //!  bridge/{id}/daf/status (queryable) ───────>└─> answers with a JSON Status
 //! ```
+//!
+//! The optional vehicle-information stream (`super::vehicles`: per-class signatures) has its
+//! own bounded queue of [`VEHICLE_QUEUE`] records, read before the samples, with its counters
+//! in the status reply (`vehicle_records`); a record that does not decode is counted there.
 //!
 //! Async lives only here, at the edges. A subscriber callback runs on a Zenoh receive
 //! thread and must never block it: it decodes the JSON [`SampleBatch`] and `try_send`s it
@@ -36,7 +41,9 @@
 use super::config::{AgentConfig, ConfigError, ZenohConfig};
 use super::pipeline::{Counters, Pipeline, PipelineError};
 use super::sink::{Sink, SinkError};
-use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch};
+use crate::signal::{
+    keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, VehicleRecord,
+};
 use serde::Serialize;
 use std::collections::{BTreeMap, VecDeque};
 use std::future::Future;
@@ -357,6 +364,48 @@ impl Intake {
     }
 }
 
+/// Capacity of the vehicle-record queue, records.
+pub const VEHICLE_QUEUE: usize = 256;
+
+/// Zenoh callback of `bridge/{id}/vehicles`: decode and queue without blocking, or count.
+fn offer_vehicle(
+    tx: &mpsc::Sender<VehicleRecord>,
+    stats: &StreamIntake,
+    key: &str,
+    sample: &zenoh::sample::Sample,
+) {
+    let decoded = if is_json_encoding(sample.encoding()) {
+        super::vehicles::decode_record(&sample.payload().to_bytes())
+    } else {
+        Err(format!(
+            "encoding {} is not application/json",
+            sample.encoding()
+        ))
+    };
+    match decoded {
+        Ok(r) => match tx.try_send(r) {
+            Ok(()) => {
+                stats.queued.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(mpsc::error::TrySendError::Full(_)) => {
+                stats.dropped_full.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(mpsc::error::TrySendError::Closed(_)) => {
+                stats.dropped_closed.fetch_add(1, Ordering::Relaxed);
+            }
+        },
+        Err(e) => {
+            let n = stats.decode_errors.fetch_add(1, Ordering::Relaxed) + 1;
+            if n.is_power_of_two() {
+                tracing::warn!(key, decode_errors = n, error = %e, "vehicle record rejected");
+            }
+            if let Ok(mut g) = stats.last_decode_error.lock() {
+                *g = Some(format!("{key}: {e}"));
+            }
+        }
+    }
+}
+
 /// Latency percentiles, ms.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct LatencyStats {
@@ -450,6 +499,8 @@ pub struct Status {
     pub recent_rejections: Vec<String>,
     /// DAF above which an event is an alert.
     pub alert_threshold_daf: f64,
+    /// Records received on `bridge/{id}/vehicles` (per-class signatures, `agent::vehicles`).
+    pub vehicle_records: IntakeCounts,
 }
 
 /// What a live run did.
@@ -519,6 +570,7 @@ struct Agent<'s> {
     alerts_pub: zenoh::pubsub::Publisher<'s>,
     sinks: &'s mut [Box<dyn Sink>],
     intake: IntakeStats,
+    vehicle_intake: Arc<StreamIntake>,
     queue_capacity: usize,
     started: Instant,
     health: [StreamHealth; 2],
@@ -725,6 +777,7 @@ impl Agent<'_> {
                 .map(|e| e.to_string())
                 .collect(),
             alert_threshold_daf: self.pipeline.alert_threshold_daf(),
+            vehicle_records: self.vehicle_intake.counts(),
         }
     }
 
@@ -792,6 +845,22 @@ pub async fn run(
             .map_err(zerr(format!("subscribe to {key}")))?;
         subscribers.push(sub);
     }
+    // Vehicle records (optional stream): their own small queue, so they never take the
+    // samples' place; decoded on the receive thread, never blocking it.
+    let (vehicle_tx, mut vehicle_rx) = mpsc::channel::<VehicleRecord>(VEHICLE_QUEUE);
+    let vehicle_stats = Arc::new(StreamIntake::default());
+    {
+        let key = keys::vehicles(&id);
+        let stats = vehicle_stats.clone();
+        let k = key.clone();
+        let sub = session
+            .declare_subscriber(key.as_str())
+            .callback(move |sample| offer_vehicle(&vehicle_tx, &stats, &k, &sample))
+            .await
+            .map_err(zerr(format!("subscribe to {key}")))?;
+        subscribers.push(sub);
+    }
+    let mut vehicles_open = true;
     // The callbacks now hold the only senders.
     let intake_stats = intake.stats_handle();
     drop(intake);
@@ -803,6 +872,7 @@ pub async fn run(
         alerts_pub,
         sinks,
         intake: intake_stats,
+        vehicle_intake: vehicle_stats.clone(),
         queue_capacity: capacity,
         started: Instant::now(),
         health: Default::default(),
@@ -823,6 +893,10 @@ pub async fn run(
         tokio::select! {
             biased;
             () = &mut shutdown => break,
+            v = vehicle_rx.recv(), if vehicles_open => match v {
+                Some(v) => agent.pipeline.push_vehicle(v),
+                None => vehicles_open = false,
+            },
             r = rx.recv() => match r {
                 Some(r) => agent.handle(r).await,
                 None => break,
@@ -846,6 +920,10 @@ pub async fn run(
         if let Err(e) = s.undeclare().await {
             tracing::warn!(error = %e, "undeclare subscriber");
         }
+    }
+    vehicle_rx.close();
+    while let Some(v) = vehicle_rx.recv().await {
+        agent.pipeline.push_vehicle(v);
     }
     rx.close();
     while let Some(r) = rx.recv().await {

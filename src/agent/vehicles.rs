@@ -100,6 +100,16 @@ impl VehiclesConfig {
     }
 }
 
+/// Decodes one vehicle-information record (`{"time_ns", "class", "vehicle_id"?}`).
+pub fn decode_record(payload: &[u8]) -> Result<VehicleRecord, String> {
+    let r: VehicleRecord = serde_json::from_slice(payload)
+        .map_err(|e| format!("not a JSON vehicle record {{time_ns, class, vehicle_id}}: {e}"))?;
+    if r.class.trim().is_empty() {
+        return Err("not a vehicle record: `class` is empty".into());
+    }
+    Ok(r)
+}
+
 /// The per-class estimators and the vehicle records waiting for their events.
 #[derive(Debug, Clone)]
 pub struct ClassSignatures {
@@ -290,6 +300,26 @@ mod tests {
         assert_eq!(est.flags, vec![Flag::ClassUnknownDefaultSignature]);
         // Used and outdated records were dropped.
         assert!(cs.records.is_empty(), "{:?}", cs.records);
+    }
+
+    #[test]
+    fn records_decode_or_say_why_not() {
+        let r = decode_record(br#"{"time_ns": 5, "class": "sa6", "vehicle_id": "x"}"#).unwrap();
+        assert_eq!((r.time_ns, r.class.as_str()), (5, "sa6"));
+        assert!(decode_record(br#"{"time_ns": 5, "class": "sa6"}"#).is_ok());
+        for bad in [
+            &br#"{"time_ns": -1, "class": "sa6"}"#[..],
+            br#"{"class": "sa6"}"#,
+            br#"{"time_ns": 1, "class": " "}"#,
+            br#"{"time_ns": 1, "class": "bd7", "speed": 3}"#,
+            b"not json",
+        ] {
+            assert!(
+                decode_record(bad).is_err(),
+                "{}",
+                String::from_utf8_lossy(bad)
+            );
+        }
     }
 
     #[test]
