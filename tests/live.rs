@@ -112,10 +112,17 @@ struct Live {
 
 impl Live {
     fn start(vehicles: u32, seed: u64) -> Live {
+        Live::start_with(&["--fleet", "bd7"], "", vehicles, seed)
+    }
+
+    /// With extra `daf simulate` arguments and extra agent configuration.
+    fn start_with(sim: &[&str], extra_cfg: &str, vehicles: u32, seed: u64) -> Live {
         let dir = tempfile::tempdir().unwrap();
         let rec = dir.path().join("bd7.mcap");
         let o = Command::new(BIN)
-            .args(["simulate", "--bridge", "25", "--fleet", "bd7", "--vehicles"])
+            .args(["simulate", "--bridge", "25"])
+            .args(sim)
+            .arg("--vehicles")
             .arg(vehicles.to_string())
             .args(["--noise", "none", "--seed"])
             .arg(seed.to_string())
@@ -136,6 +143,8 @@ impl Live {
             .unwrap();
         let port = free_port();
         let cfg = live_config(dir.path(), &bridge, port);
+        let text = std::fs::read_to_string(&cfg).unwrap() + extra_cfg;
+        std::fs::write(&cfg, text).unwrap();
         let mut child = Command::new(BIN)
             .args(["--log", "info", "run", "--format", "jsonl", "--config"])
             .arg(&cfg)
@@ -298,6 +307,58 @@ fn live_python_client_gets_every_event_and_status_then_sigint_is_clean() {
             .count(),
         4
     );
+}
+
+#[test]
+fn live_vehicle_stream_gives_each_event_its_class_signature() {
+    if !python_ready() {
+        return;
+    }
+    let classes =
+        std::fs::read_to_string(format!("{ROOT}/config/agent-classes-example.toml")).unwrap();
+    let sigs = daf::agent::config::AgentConfig::from_toml_str(&classes)
+        .unwrap()
+        .vehicles
+        .signatures;
+    let mut live = Live::start_with(
+        &["--fleet", "mixed", "--vehicles-stream"],
+        &format!("\n{classes}"),
+        4,
+        12,
+    );
+    let truth: Vec<daf::signal::Truth> = RecordingReader::open(&live.rec)
+        .unwrap()
+        .filter_map(|i| match i.unwrap().payload {
+            Payload::Truth(t) => Some(t),
+            _ => None,
+        })
+        .collect();
+    let summary = live.python(&["--speed", "20", "--expect", "4"]);
+    assert_eq!(
+        summary["published"]["vehicles"].as_u64(),
+        Some(4),
+        "{summary}"
+    );
+    let events = summary["events"].as_array().unwrap();
+    assert_eq!(events.len(), 4, "events: {events:#?}");
+    for (e, t) in events.iter().zip(&truth) {
+        assert_eq!(e["class"].as_str(), Some(t.class.as_str()), "{e}");
+        let d = &sigs[&t.class];
+        let want = d.dynamic_moment_nm(
+            e["accel_at_peak_mps2"].as_f64().unwrap(),
+            e["fn_hz"].as_f64().unwrap(),
+        );
+        let got = e["dynamic_moment_nm"].as_f64().unwrap();
+        assert!(
+            (got - want).abs() <= 1e-9 * want.abs(),
+            "{e}: {got} vs {want}"
+        );
+    }
+    let vr = &summary["status"]["vehicle_records"];
+    assert_eq!(vr["queued"].as_u64(), Some(4), "{vr}");
+    assert_eq!(vr["decode_errors"].as_u64(), Some(0), "{vr}");
+    let (exit, err) = live.stop();
+    assert_eq!(exit.code(), Some(0), "daf run exit {exit}:\n{err}");
 }
 
 #[test]

@@ -9,13 +9,15 @@ It opens a Zenoh session in client mode to ENDPOINT (multicast scouting off), su
 ``bridge/{ID}/daf/events`` and ``.../alerts`` with FIFO channel handlers, waits until the
 status queryable answers (so the agent's declarations have reached us), then publishes the
 recording's strain and accel sample batches (read with the ``mcap`` package, in log-time
-order, i.e. interleaved by time) on ``bridge/{ID}/midspan/strain|accel`` with encoding
+order, i.e. interleaved by time; and its vehicle records if it has them, on
+``bridge/{ID}/vehicles``) on ``bridge/{ID}/midspan/strain|accel`` with encoding
 ``application/json``, paced at SPEED times real time (with ``--bad N``, N undecodable
 payloads per stream first; with ``--limit N`` only the first N batches). It then waits until EXPECT events
 arrived (and EXPECT_ALERTS alerts; or TIMEOUT s), queries ``bridge/{ID}/daf/status`` and prints one JSON object:
 
-    {"published": {"strain": n, "accel": n}, "publish_s": s,
-     "events": [{"event_id", "daf", "peak_time_ns", "flags"}...], "alerts": [...],
+    {"published": {"strain": n, "accel": n, "vehicles": n}, "publish_s": s,
+     "events": [{"event_id", "daf", "peak_time_ns", "flags", "class", "accel_at_peak_mps2",
+                 "dynamic_moment_nm", "fn_hz"}...], "alerts": [...],
      "status": {...} | null, "errors": [...]}
 
 Exit 0 when it could talk to the agent (the caller judges the content), 2 on usage or
@@ -36,6 +38,8 @@ def batches(path, bridge):
     topics = {
         f"/bridge/{bridge}/midspan/strain": f"bridge/{bridge}/midspan/strain",
         f"/bridge/{bridge}/midspan/accel": f"bridge/{bridge}/midspan/accel",
+        # Optional: vehicle-information records (daf simulate --vehicles-stream).
+        f"/bridge/{bridge}/vehicles": f"bridge/{bridge}/vehicles",
     }
     out = []
     with open(path, "rb") as f:
@@ -109,7 +113,7 @@ def main():
             key: s.declare_publisher(key, encoding=zenoh.Encoding.APPLICATION_JSON)
             for key in {m[1] for m in msgs}
         }
-        counts = {"strain": 0, "accel": 0}
+        counts = {"strain": 0, "accel": 0, "vehicles": 0}
         for _ in range(a.bad):
             # Not JSON at all, on the strain key; JSON but in a text/plain encoding on accel.
             s.put(f"bridge/{a.bridge}/midspan/strain", b"{not json", encoding=zenoh.Encoding.APPLICATION_JSON)
@@ -146,6 +150,10 @@ def main():
                 "daf": e["daf"],
                 "peak_time_ns": e["peak_time_ns"],
                 "flags": e["flags"],
+                "class": e.get("class"),
+                "accel_at_peak_mps2": e["accel_at_peak_mps2"],
+                "dynamic_moment_nm": e["dynamic_moment_nm"],
+                "fn_hz": e["fn_hz"],
             }
             for e in events
         ],
