@@ -4,6 +4,8 @@ mod agent_accuracy;
 mod live;
 mod modal_estimator;
 mod replay_bad_input;
+mod report;
 mod simulate;
 mod study;
 mod vbi_verification;
+mod vehicles;

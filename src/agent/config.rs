@@ -37,6 +37,8 @@ pub struct AgentConfig {
     pub health: crate::agent::health::HealthConfig,
     /// The live agent's event journal ([`crate::agent::journal`]; unset: none).
     pub journal: crate::agent::journal::JournalConfig,
+    /// Signatures per vehicle class, chosen by `bridge/{id}/vehicles` (`agent::vehicles`).
+    pub vehicles: super::vehicles::VehiclesConfig,
 }
 
 /// Values that replace the recording's `bridge` metadata when set.
@@ -779,6 +781,7 @@ impl AgentConfig {
         }
         c.0.extend(self.health.validate());
 
+        c.0.extend(self.vehicles.validate());
         if c.0.is_empty() {
             Ok(())
         } else {

@@ -371,6 +371,7 @@ mod tests {
             daf_strain_only: None,
             fn_hz: 3.4,
             estimator: "dls".into(),
+            class: None,
             flags: vec![],
         }
     }

@@ -20,8 +20,9 @@ use super::config::{AgentConfig, ConfigError};
 use super::detect::{DetectError, DetectedEvent, Detector};
 use super::estimate::Estimator;
 use super::health::{ActiveCondition, HealthMonitor};
+use super::vehicles::ClassSignatures;
 use super::{s_to_ns, Flag};
-use crate::signal::{Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch};
+use crate::signal::{Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, VehicleRecord};
 use serde::Serialize;
 use std::collections::VecDeque;
 
@@ -126,6 +127,7 @@ pub struct Pipeline {
     detector: Detector,
     accel: AccelHistory,
     estimator: Estimator,
+    signatures: ClassSignatures,
     alert_threshold_daf: f64,
     accel_wait_ns: u64,
     pending: VecDeque<DetectedEvent>,
@@ -159,6 +161,7 @@ impl Pipeline {
             )
             .with_clock_resync_s(cfg.pipeline.clock_resync_s),
             estimator: Estimator::new(&bridge, &cfg.estimator),
+            signatures: ClassSignatures::new(&bridge, &cfg),
             alert_threshold_daf: cfg.alert.threshold_daf(bridge.span_m),
             accel_wait_ns: s_to_ns(cfg.pipeline.accel_wait_s),
             pending: VecDeque::new(),
@@ -295,6 +298,12 @@ impl Pipeline {
         self.drain(false)
     }
 
+    /// Feeds one vehicle-information record (`bridge/{id}/vehicles`), matched by time to the
+    /// events still to come ([`super::vehicles`]).
+    pub fn push_vehicle(&mut self, rec: VehicleRecord) {
+        self.signatures.push(rec);
+    }
+
     /// End of stream: closes an open event (flag `truncated`) and emits every waiting
     /// event, with the acceleration there is.
     pub fn finish(&mut self) -> Vec<Event> {
@@ -342,7 +351,7 @@ impl Pipeline {
     }
 
     fn emit(&mut self, ev: DetectedEvent, accel: Option<f64>) -> Event {
-        let est = self.estimator.estimate(&ev, accel);
+        let (est, class) = self.signatures.estimate(&self.estimator, &ev, accel);
         let mut flags: Vec<Flag> = ev.flags.iter().chain(&est.flags).copied().collect();
         if est.daf.is_some_and(|d| d > self.alert_threshold_daf) {
             flags.push(Flag::OverAlertThreshold);
@@ -373,6 +382,7 @@ impl Pipeline {
             fn_hz: self.estimator.fn_hz(),
             estimator: self.estimator.kind().as_str().into(),
             flags: flags.iter().map(|f| f.as_str().to_string()).collect(),
+            class,
         }
     }
 }
