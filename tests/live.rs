@@ -143,28 +143,45 @@ impl Live {
             .unwrap();
         let port = free_port();
         let cfg = live_config(dir.path(), &bridge, port);
-        let text = std::fs::read_to_string(&cfg).unwrap() + extra_cfg;
+        // `{dir}` in the extra configuration is the test's directory.
+        let extra_cfg = extra_cfg.replace("{dir}", dir.path().to_str().unwrap());
+        let text = std::fs::read_to_string(&cfg).unwrap() + &extra_cfg;
         std::fs::write(&cfg, text).unwrap();
+        let mut live = Live {
+            agent: Agent(None),
+            dir,
+            rec,
+            bridge,
+            port,
+        };
+        live.spawn();
+        live
+    }
+
+    /// Starts `daf run` on `dir/live.toml` (again, after a kill).
+    fn spawn(&mut self) {
+        let dir = self.dir.path();
         let mut child = Command::new(BIN)
             .args(["--log", "info", "run", "--format", "jsonl", "--config"])
-            .arg(&cfg)
+            .arg(dir.join("live.toml"))
             .arg("--output")
-            .arg(dir.path().join("events.jsonl"))
+            .arg(dir.join("events.jsonl"))
             .arg("--results")
-            .arg(dir.path().join("results.mcap"))
+            .arg(dir.join("results.mcap"))
             .current_dir(ROOT)
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        wait_listening(port, &mut child, Duration::from_secs(20));
-        Live {
-            agent: Agent(Some(child)),
-            dir,
-            rec,
-            bridge,
-            port,
-        }
+        wait_listening(self.port, &mut child, Duration::from_secs(20));
+        self.agent = Agent(Some(child));
+    }
+
+    /// SIGKILL, as a power cut or the OOM killer would.
+    fn kill9(&mut self) {
+        let mut child = self.agent.0.take().unwrap();
+        child.kill().unwrap();
+        child.wait().unwrap();
     }
 
     /// Runs `live_publish.py` with `extra` arguments; its JSON summary.
@@ -441,4 +458,121 @@ fn live_config_without_bridge_values_exits_2_naming_the_keys() {
             "{key} in {err}"
         );
     }
+}
+
+/// The journal's event ids, in file order.
+fn journal_ids(path: &Path) -> Vec<u64> {
+    std::fs::read_to_string(path)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter_map(|v| v["event"]["event_id"].as_u64())
+        .collect()
+}
+
+/// Issue 6: every event is journaled before it is published; with no subscriber it stays
+/// undelivered; after `kill -9` and a restart, ids go on (unique across restarts) and the
+/// undelivered events are published again as soon as a subscriber appears, so the late
+/// subscriber receives every vehicle exactly once and the journal holds each event once.
+#[test]
+fn live_journal_survives_sigkill_and_republishes_to_a_late_subscriber() {
+    if !python_ready() {
+        return;
+    }
+    // 20 s between vehicles: a quiet gap to cut the stream in.
+    let scen_dir = tempfile::tempdir().unwrap();
+    let scen = scen_dir.path().join("gaps.toml");
+    std::fs::write(&scen, "gap_s = 20.0\ngap_jitter_s = 0.0\n").unwrap();
+    let mut live = Live::start_with(
+        &["--fleet", "bd7", "--scenario", scen.to_str().unwrap()],
+        "\n[journal]\ndir = \"{dir}/journal\"\n",
+        4,
+        11,
+    );
+    let journal = live.dir.path().join("journal/events.journal");
+    // Where to cut: in the quiet gap between the 2nd and 3rd vehicle (from a replay).
+    let o = Command::new(BIN)
+        .args(["replay", "--format", "jsonl"])
+        .arg(&live.rec)
+        .output()
+        .unwrap();
+    let events: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v["type"] == "event")
+        .collect();
+    assert_eq!(
+        events.len(),
+        4,
+        "replay: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let t = |k: usize, f: &str| events[k][f].as_u64().unwrap();
+    let cut = (t(1, "end_time_ns") + t(2, "start_time_ns")) / 2;
+    assert!(
+        t(1, "end_time_ns") + 1_000_000_000 < t(2, "start_time_ns"),
+        "no quiet gap to cut in: {} .. {}",
+        t(1, "end_time_ns"),
+        t(2, "start_time_ns")
+    );
+    let cut_s = cut.to_string();
+
+    // 1. Publish the first two vehicles with nobody subscribed to the events.
+    live.python(&["--speed", "20", "--until-ns", &cut_s, "--no-subscribe"]);
+    let t0 = Instant::now();
+    while journal_ids(&journal).len() < 2 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "journal: {:?}",
+            journal_ids(&journal)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // 2. Power cut, restart.
+    live.kill9();
+    // Ids start at pipeline.first_event_id = 1.
+    assert_eq!(journal_ids(&journal), vec![1, 2]);
+    live.spawn();
+    // 3. The rest, with a subscriber: the two undelivered events come again, then 3 and 4.
+    let s = live.python(&["--speed", "20", "--from-ns", &cut_s, "--expect", "4"]);
+    let mut ids: Vec<u64> = s["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["event_id"].as_u64().unwrap())
+        .collect();
+    ids.sort_unstable();
+    assert_eq!(ids, vec![1, 2, 3, 4], "{s:#}");
+    let peaks: Vec<u64> = {
+        let mut v: Vec<(u64, u64)> = s["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| {
+                (
+                    e["event_id"].as_u64().unwrap(),
+                    e["peak_time_ns"].as_u64().unwrap(),
+                )
+            })
+            .collect();
+        v.sort_unstable();
+        v.into_iter().map(|(_, p)| p).collect()
+    };
+    for (k, p) in peaks.iter().enumerate() {
+        let want = t(k, "peak_time_ns");
+        assert!(
+            p.abs_diff(want) < 50_000_000,
+            "event {k}: peak {p} vs replay {want}"
+        );
+    }
+    let st = &s["status"]["journal"];
+    assert_eq!(st["undelivered"].as_u64(), Some(0), "{st}");
+    assert_eq!(st["republished"].as_u64(), Some(2), "{st}");
+    assert_eq!(
+        journal_ids(&journal),
+        vec![1, 2, 3, 4],
+        "each event once in the journal"
+    );
+    let (exit, err) = live.stop();
+    assert_eq!(exit.code(), Some(0), "{err}");
 }

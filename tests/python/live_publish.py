@@ -59,7 +59,7 @@ def query_status(session, key, timeout):
 
 
 def drain(sub, into):
-    while True:
+    while sub is not None:
         s = sub.try_recv()
         if s is None:
             return
@@ -77,11 +77,15 @@ def main():
     ap.add_argument("--bad", type=int, default=0, help="first publish N undecodable payloads per stream")
     ap.add_argument("--limit", type=int, default=0, help="publish only the first N batches")
     ap.add_argument("--expect-alerts", type=int, default=0)
+    ap.add_argument("--from-ns", type=int, default=0, help="publish only batches logged at or after this time")
+    ap.add_argument("--until-ns", type=int, default=0, help="publish only batches logged before this time")
+    ap.add_argument("--no-subscribe", action="store_true", help="publish only: no events/alerts subscriber")
     a = ap.parse_args()
 
     msgs = batches(a.mcap, a.bridge)
     if a.limit:
         msgs = msgs[: a.limit]
+    msgs = [m for m in msgs if m[0] >= a.from_ns and (not a.until_ns or m[0] < a.until_ns)]
     if not msgs:
         print(f"no sample batches for bridge {a.bridge} in {a.mcap}", file=sys.stderr)
         return 2
@@ -99,8 +103,11 @@ def main():
     status_key = f"bridge/{a.bridge}/daf/status"
     deadline = time.monotonic() + a.timeout
     with zenoh.open(conf) as s:
-        ev_sub = s.declare_subscriber(f"bridge/{a.bridge}/daf/events", zenoh.handlers.FifoChannel(4096))
-        al_sub = s.declare_subscriber(f"bridge/{a.bridge}/daf/alerts", zenoh.handlers.FifoChannel(4096))
+        if a.no_subscribe:
+            ev_sub = al_sub = None
+        else:
+            ev_sub = s.declare_subscriber(f"bridge/{a.bridge}/daf/events", zenoh.handlers.FifoChannel(4096))
+            al_sub = s.declare_subscriber(f"bridge/{a.bridge}/daf/alerts", zenoh.handlers.FifoChannel(4096))
         # The agent answers once our session and its declarations are connected.
         first = None
         while first is None and time.monotonic() < deadline:
