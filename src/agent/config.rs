@@ -31,6 +31,8 @@ pub struct AgentConfig {
     pub pipeline: PipelineConfig,
     /// The live edge of `daf run`: Zenoh session, keys and intake queue (unused by replay).
     pub zenoh: ZenohConfig,
+    /// fn and damping from each vehicle's free-vibration tail, tracked fn, drift alerts.
+    pub modal: super::modal::ModalConfig,
 }
 
 /// Values that replace the recording's `bridge` metadata when set.
@@ -738,6 +740,8 @@ impl AgentConfig {
                 c.fail("zenoh.queue_capacity", ">= 1", "0".into());
             }
         }
+
+        c.0.extend(self.modal.validate());
 
         if c.0.is_empty() {
             Ok(())

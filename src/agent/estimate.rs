@@ -111,6 +111,11 @@ impl Estimator {
         self.fn_hz
     }
 
+    /// Use `fn_hz` from now on (the tracked fn of [`super::modal`]).
+    pub fn set_fn_hz(&mut self, fn_hz: f64) {
+        self.fn_hz = fn_hz;
+    }
+
     /// Eq. 8.6: `M_total = E·I·ε/c`, N·m, for a strain in µε.
     pub fn total_moment_nm(&self, strain_ue: f64) -> f64 {
         self.ei_nm2 * strain_ue * 1e-6 / self.gauge_c_m

@@ -450,6 +450,8 @@ pub struct Status {
     pub recent_rejections: Vec<String>,
     /// DAF above which an event is an alert.
     pub alert_threshold_daf: f64,
+    /// Modal tracking (tracked fn, damping, drift state), when `[modal] enabled`.
+    pub modal: Option<super::modal::ModalStatus>,
 }
 
 /// What a live run did.
@@ -547,6 +549,9 @@ impl Agent<'_> {
         let events = self.pipeline.push(r.channel, &r.batch);
         for e in events {
             self.publish(e, Some(r.at)).await;
+        }
+        for a in self.pipeline.take_modal_alerts() {
+            self.alert(a).await;
         }
     }
 
@@ -725,6 +730,11 @@ impl Agent<'_> {
                 .map(|e| e.to_string())
                 .collect(),
             alert_threshold_daf: self.pipeline.alert_threshold_daf(),
+            modal: self
+                .pipeline
+                .modal()
+                .enabled()
+                .then(|| self.pipeline.modal().status()),
         }
     }
 
@@ -853,6 +863,9 @@ pub async fn run(
     }
     for e in agent.pipeline.finish() {
         agent.publish(e, None).await;
+    }
+    for a in agent.pipeline.take_modal_alerts() {
+        agent.alert(a).await;
     }
     agent.check_faults().await;
     while let Ok(Some(q)) = status_q.try_recv() {

@@ -14,6 +14,7 @@
 //! - [`detect`]: strain event detector (baseline, trigger, hysteresis, pre/post buffers).
 //! - [`filter`]: zero-phase Butterworth filtering (forward–backward biquads).
 //! - [`estimate`]: Eq. 8.6/8.4/8.7 and the strain-only (B-WIM style) second estimate.
+//! - [`modal`]: fn and damping from each free-vibration tail, tracked fn, drift alerts.
 //! - [`pipeline`]: batches in, [`crate::signal::Event`]s out, with counters.
 //! - [`replay`]: recordings through the pipeline; [`live`]: Zenoh through the pipeline.
 //! - [`sink`]: table, JSON lines, results MCAP.
@@ -24,6 +25,7 @@ pub mod detect;
 pub mod estimate;
 pub mod filter;
 pub mod live;
+pub mod modal;
 pub mod pipeline;
 pub mod replay;
 pub mod sink;

@@ -19,6 +19,7 @@ use super::align::{AccelHistory, AlignError};
 use super::config::{AgentConfig, ConfigError};
 use super::detect::{DetectError, DetectedEvent, Detector};
 use super::estimate::Estimator;
+use super::modal::ModalTracker;
 use super::{s_to_ns, Flag};
 use crate::signal::{Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch};
 use serde::Serialize;
@@ -131,6 +132,7 @@ pub struct Pipeline {
     next_event_id: u64,
     counters: Counters,
     recent: VecDeque<PipelineError>,
+    modal: ModalTracker,
 }
 
 impl Pipeline {
@@ -163,6 +165,12 @@ impl Pipeline {
             next_event_id: cfg.pipeline.first_event_id,
             counters: Counters::default(),
             recent: VecDeque::new(),
+            modal: ModalTracker::new(
+                &cfg.modal,
+                &bridge.id,
+                bridge.fn_hz,
+                cfg.detector.post_trigger_s,
+            ),
             bridge,
         })
     }
@@ -193,6 +201,16 @@ impl Pipeline {
         self.recent.iter()
     }
 
+    /// The modal tracker (tails, tracked fn, drift).
+    pub fn modal(&self) -> &ModalTracker {
+        &self.modal
+    }
+
+    /// Drift alerts raised since the last call (see [`super::modal`]).
+    pub fn take_modal_alerts(&mut self) -> Vec<Alert> {
+        self.modal.take_alerts()
+    }
+
     /// Events detected but waiting for acceleration.
     pub fn pending_events(&self) -> usize {
         self.pending.len()
@@ -220,6 +238,8 @@ impl Pipeline {
                     });
                 }
                 self.counters.strain_clock_resyncs = self.detector.clock_resyncs();
+                self.modal
+                    .on_strain(self.detector.is_open(), self.detector.last_time_ns());
                 self.queue(events);
             }
             Channel::Accel => {
@@ -240,7 +260,16 @@ impl Pipeline {
                 self.counters.accel_clock_resyncs = self.accel.clock_resyncs();
             }
         }
+        self.poll_modal(false);
         self.drain(false)
+    }
+
+    fn poll_modal(&mut self, end_of_stream: bool) {
+        if self.modal.enabled() {
+            let last = self.detector.last_time_ns();
+            self.modal
+                .poll(&self.accel, last, self.accel_wait_ns, end_of_stream);
+        }
     }
 
     /// End of stream: closes an open event (flag `truncated`) and emits every waiting
@@ -248,7 +277,9 @@ impl Pipeline {
     pub fn finish(&mut self) -> Vec<Event> {
         let last = self.detector.finish();
         self.queue(last.into_iter().collect());
-        self.drain(true)
+        let out = self.drain(true);
+        self.poll_modal(true);
+        out
     }
 
     fn record(&mut self, e: PipelineError) {
@@ -290,6 +321,8 @@ impl Pipeline {
     }
 
     fn emit(&mut self, ev: DetectedEvent, accel: Option<f64>) -> Event {
+        let (fn_hz, fn_source) = self.modal.fn_for_event();
+        self.estimator.set_fn_hz(fn_hz);
         let est = self.estimator.estimate(&ev, accel);
         let mut flags: Vec<Flag> = ev.flags.iter().chain(&est.flags).copied().collect();
         if est.daf.is_some_and(|d| d > self.alert_threshold_daf) {
@@ -304,6 +337,7 @@ impl Pipeline {
         self.counters.events_emitted += 1;
         let event_id = self.next_event_id;
         self.next_event_id = self.next_event_id.saturating_add(1);
+        self.modal.on_event(&ev, event_id, self.detector.is_open());
         Event {
             bridge: self.bridge.id.clone(),
             event_id,
@@ -319,6 +353,7 @@ impl Pipeline {
             daf: est.daf,
             daf_strain_only: est.daf_strain_only,
             fn_hz: self.estimator.fn_hz(),
+            fn_source: fn_source.as_str().into(),
             estimator: "dls".into(),
             flags: flags.iter().map(|f| f.as_str().to_string()).collect(),
         }

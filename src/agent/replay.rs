@@ -8,6 +8,7 @@
 //! rejected samples, and a stream that delivered no sample at all, are faults naming the file.
 
 use super::config::{AgentConfig, ConfigError};
+use super::modal::{ModalStatus, TailRecord};
 use super::pipeline::{daf_alert, Counters, Pipeline, PipelineError};
 use super::sink::{Sink, SinkError};
 use crate::recording::{wav::WavReader, Payload, ReaderOptions, RecordingError, RecordingReader};
@@ -56,6 +57,8 @@ pub struct ReplayOutcome {
     pub faults: Vec<String>,
     /// The bridge the results were computed for.
     pub bridge: Option<BridgeInfo>,
+    /// Modal tracking at the end (`[modal] enabled`), and what happened to each tail.
+    pub modal: Option<(ModalStatus, Vec<TailRecord>)>,
 }
 
 enum Source {
@@ -289,6 +292,12 @@ pub fn replay(
                     last_ns = last_ns.max(b.t0_ns);
                     let ev = pipeline.push(ch, &b);
                     emit(ev, &mut out, sinks)?;
+                    for a in pipeline.take_modal_alerts() {
+                        for s in sinks.iter_mut() {
+                            s.alert(&a)?;
+                        }
+                        out.alerts += 1;
+                    }
                 }
                 Ok(Item::Truth(t)) => {
                     for s in sinks.iter_mut() {
@@ -354,7 +363,17 @@ pub fn replay(
     }
     let ev = pipeline.finish();
     emit(ev, &mut out, sinks)?;
+    for a in pipeline.take_modal_alerts() {
+        for s in sinks.iter_mut() {
+            s.alert(&a)?;
+        }
+        out.alerts += 1;
+    }
     out.counters = Some(pipeline.counters());
+    let m = pipeline.modal();
+    if m.enabled() {
+        out.modal = Some((m.status(), m.records().cloned().collect()));
+    }
     Ok(out)
 }
 

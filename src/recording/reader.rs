@@ -560,6 +560,7 @@ mod tests {
             daf: None,
             daf_strain_only: Some(1.05),
             fn_hz: 3.39,
+            fn_source: "configured".into(),
             estimator: "dls".into(),
             flags: vec!["gap".into()],
         };

@@ -92,13 +92,14 @@ pub const EVENT: &str = r#"{
     "daf": { "type": ["number", "null"] },
     "daf_strain_only": { "type": ["number", "null"] },
     "fn_hz": { "type": "number" },
+    "fn_source": { "type": "string", "enum": ["configured", "tracked"], "description": "configured bridge fn, or the fn tracked from free-vibration tails" },
     "estimator": { "type": "string" },
     "flags": { "type": "array", "items": { "type": "string" } }
   },
   "required": ["bridge", "event_id", "start_time_ns", "end_time_ns", "peak_time_ns",
                "strain_peak_ue", "baseline_ue", "accel_at_peak_mps2", "total_moment_nm",
                "dynamic_moment_nm", "static_moment_nm", "daf", "daf_strain_only", "fn_hz",
-               "estimator", "flags"]
+               "fn_source", "estimator", "flags"]
 }"#;
 
 /// Schema name of [`ALERT`].
@@ -112,7 +113,7 @@ pub const ALERT: &str = r#"{
   "properties": {
     "bridge": { "type": "string" },
     "time_ns": { "type": "integer", "minimum": 0 },
-    "kind": { "type": "string", "enum": ["daf_over_threshold", "fault"] },
+    "kind": { "type": "string", "enum": ["daf_over_threshold", "fault", "fn_drift"] },
     "event_id": { "type": ["integer", "null"], "minimum": 0 },
     "daf": { "type": ["number", "null"] },
     "threshold_daf": { "type": ["number", "null"] },
@@ -215,6 +216,7 @@ mod tests {
                 daf: None,
                 daf_strain_only: None,
                 fn_hz: 3.0,
+                fn_source: "configured".into(),
                 estimator: "dls".into(),
                 flags: vec![],
             })

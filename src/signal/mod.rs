@@ -247,10 +247,19 @@ pub struct Event {
     pub daf_strain_only: Option<f64>,
     /// First natural frequency used, Hz.
     pub fn_hz: f64,
+    /// Where `fn_hz` came from: `configured` (the bridge's, from the configuration or the
+    /// recording) or `tracked` (the running fn of the free-vibration tails,
+    /// [`crate::agent::modal`]). Results written before this field read as `configured`.
+    #[serde(default = "configured")]
+    pub fn_source: String,
     /// Estimator that produced `dynamic_moment_nm` (`dls`, ...).
     pub estimator: String,
     /// Conditions worth knowing (multiple presence, saturation, gap, envelope, ...).
     pub flags: Vec<String>,
+}
+
+fn configured() -> String {
+    "configured".into()
 }
 
 /// Reads a number or `null` (written for an undefined value, e.g. no acceleration) as NaN.
@@ -266,6 +275,9 @@ pub enum AlertKind {
     DafOverThreshold,
     /// Bad or missing input (damaged file, rejected samples, silent sensor, ...).
     Fault,
+    /// The tracked first natural frequency left the band around its baseline (a possible
+    /// stiffness change; [`crate::agent::modal`]).
+    FnDrift,
 }
 
 /// An alert (`bridge/{id}/daf/alerts`).

@@ -1,0 +1,1106 @@
+//! Modal tracking: the bridge's first natural frequency and damping ratio from the free
+//! vibration each vehicle leaves behind, a robust running fn that the DLS can use instead of
+//! the configured one, and stiffness-drift alerts.
+//!
+//! # Why
+//! The Dynamic Load Signature divides by fn^k (Eq. 8.4, k = 2), so a 5 % error in fn is a
+//! 10 % error in the dynamic moment; and a lasting drop of fn is the classic sign of lost
+//! stiffness (Eq. 8.5: `fn = π/(2L²)·√(EI/μ)`, so fn ∝ √EI and a 5 % loss of EI lowers fn
+//! by 2.5 %).
+//!
+//! # The tail
+//! After a vehicle's event ends (strain below `hysteresis × threshold` for `hold_s`: the
+//! last axle has left), the midspan acceleration is a free decay, mostly of mode 1. The tail
+//! starts at that instant (`end_ns − post_trigger_s + tail_delay_s`) and ends after
+//! `max_tail_s`, or `guard_s` before the next vehicle triggers the detector, whichever comes
+//! first. Events flagged `truncated` leave no tail.
+//!
+//! # The fit ([`fit_free_decay`])
+//! 1. Coarse frequency: the mean-removed tail, Hann-windowed and zero-padded to ≥ 8× its
+//!    length, FFT; the largest magnitude within `fn_ref·(1 ± search_band_fraction)`, refined
+//!    by a parabola through the log-magnitudes of the three bins around it. A peak on the
+//!    band edge is rejected.
+//! 2. A damped sinusoid plus offset, `a(t) = e^{−σt}(A cos ω_d t + B sin ω_d t) + C`, fitted
+//!    by least squares: (A, B, C) linear for a grid of σ at the coarse ω_d (variable
+//!    projection, for a start), then Levenberg–Marquardt on all five parameters. For white
+//!    noise this is the maximum-likelihood estimate; the higher modes at midspan (mode 3 is
+//!    at 9·f1 for a simply supported beam) are nearly orthogonal to mode 1 over a tail of
+//!    several cycles and barely move it.
+//! 3. `fn = √(ω_d² + σ²)/2π` (undamped, as Eq. 8.5), `ζ = σ/√(ω_d² + σ²)`; standard errors
+//!    from `s²·(JᵀJ)⁻¹`, `s² = RSS/(n − 5)`.
+//!
+//! Quality: the tail length in cycles, the SNR (initial amplitude `√(A² + B²)` over the
+//! residual RMS, dB), the fit's relative fn standard error, and ζ in (0, `max_damping_ratio`).
+//! A tail failing any limit is rejected with its reason ([`Rejection`]).
+//!
+//! # The tracked fn ([`ModalTracker`])
+//! The median of the last `window` accepted tails, with the standard error of a median
+//! `1.2533·1.4826·MAD/√n`. It replaces the configured fn in Eq. 8.4 (and in the strain-only
+//! low-pass) once `min_tails` are in, when `use_tracked_fn` is on; every event says which
+//! fn it used (`fn_source`: `configured` or `tracked`).
+//!
+//! # Drift alerts
+//! The baseline is `baseline_fn_hz` if set, else the median of the first `baseline_tails`
+//! accepted tails (learned at commissioning, so a wrongly configured fn is not a "drift").
+//! When the tracked fn is outside `baseline·(1 ± drift_band_fraction)` for `drift_debounce`
+//! consecutive accepted tails, one [`AlertKind::FnDrift`] alert is raised; the next one only
+//! after the tracked fn has been back inside the band for `drift_debounce` tails. So one
+//! lasting change gives exactly one alert.
+
+use super::align::AccelHistory;
+use super::config::ConfigError;
+use super::detect::DetectedEvent;
+use super::{s_to_ns, Flag, NS_PER_S};
+use crate::signal::{Alert, AlertKind};
+use nalgebra::{Matrix3, Matrix5, Vector3, Vector5};
+use rustfft::{num_complex::Complex, FftPlanner};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::f64::consts::PI;
+
+/// Why a tail cannot be fitted at all.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModalError {
+    /// Too few samples.
+    #[error("tail of {len} samples is too short to fit (need at least {min})")]
+    TooShort {
+        /// Samples given.
+        len: usize,
+        /// Samples needed.
+        min: usize,
+    },
+    /// A sample is NaN or infinite.
+    #[error("tail sample {index} is not finite ({value})")]
+    NonFinite {
+        /// Index in the tail.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+    /// Bad sample rate or search band.
+    #[error(
+        "search band {low_hz}–{high_hz} Hz must satisfy 0 < low < high < Nyquist ({nyquist_hz} Hz)"
+    )]
+    BadBand {
+        /// Lower edge, Hz.
+        low_hz: f64,
+        /// Upper edge, Hz.
+        high_hz: f64,
+        /// Half the sample rate, Hz.
+        nyquist_hz: f64,
+    },
+}
+
+/// A damped-sinusoid fit of one free-vibration tail.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TailFit {
+    /// Undamped natural frequency `√(ω_d² + σ²)/2π`, Hz.
+    pub fn_hz: f64,
+    /// Standard error of `fn_hz`, Hz.
+    pub fn_std_hz: f64,
+    /// Damping ratio `σ/√(ω_d² + σ²)`.
+    pub damping_ratio: f64,
+    /// Standard error of `damping_ratio`.
+    pub damping_std: f64,
+    /// Amplitude at the tail start `√(A² + B²)`, m/s².
+    pub amplitude_mps2: f64,
+    /// RMS of the residual, m/s².
+    pub residual_rms_mps2: f64,
+    /// `20·log10(amplitude / residual RMS)`, dB.
+    pub snr_db: f64,
+    /// Tail length, s.
+    pub duration_s: f64,
+    /// Tail length in cycles of `fn_hz`.
+    pub cycles: f64,
+    /// The coarse (FFT) frequency, Hz.
+    pub coarse_fn_hz: f64,
+}
+
+/// Damped sinusoid `e^{−σt}(A cos ωt + B sin ωt) + C` and its Jacobian row.
+fn model(p: &Vector5<f64>, t: f64) -> (f64, Vector5<f64>) {
+    let (a, b, c, w, s) = (p[0], p[1], p[2], p[3], p[4]);
+    let e = (-s * t).exp();
+    let (sn, cs) = (w * t).sin_cos();
+    let osc = a * cs + b * sn;
+    let y = e * osc + c;
+    let j = Vector5::new(
+        e * cs,
+        e * sn,
+        1.0,
+        e * t * (-a * sn + b * cs),
+        -t * e * osc,
+    );
+    (y, j)
+}
+
+/// (A, B, C) by linear least squares for fixed ω, σ; returns them and the RSS.
+fn linear_part(y: &[f64], dt: f64, w: f64, s: f64) -> Option<(Vector3<f64>, f64)> {
+    let mut ata = Matrix3::zeros();
+    let mut aty = Vector3::zeros();
+    for (i, &v) in y.iter().enumerate() {
+        let t = i as f64 * dt;
+        let e = (-s * t).exp();
+        let (sn, cs) = (w * t).sin_cos();
+        let r = Vector3::new(e * cs, e * sn, 1.0);
+        ata += r * r.transpose();
+        aty += r * v;
+    }
+    let x = ata.lu().solve(&aty)?;
+    let mut rss = 0.0;
+    for (i, &v) in y.iter().enumerate() {
+        let t = i as f64 * dt;
+        let e = (-s * t).exp();
+        let (sn, cs) = (w * t).sin_cos();
+        let d = v - (e * (x[0] * cs + x[1] * sn) + x[2]);
+        rss += d * d;
+    }
+    Some((x, rss))
+}
+
+/// Coarse frequency: largest Hann-windowed, zero-padded FFT magnitude in `[lo, hi]` Hz,
+/// refined by a parabola through the log-magnitudes. `None` if the peak is on a band edge.
+fn coarse_peak_hz(y: &[f64], fs_hz: f64, lo: f64, hi: f64) -> Option<f64> {
+    let n = y.len();
+    let nfft = (8 * n).next_power_of_two().max(1024);
+    let mut buf: Vec<Complex<f64>> = vec![Complex::new(0.0, 0.0); nfft];
+    for (i, &v) in y.iter().enumerate() {
+        let w = 0.5 - 0.5 * (2.0 * PI * i as f64 / (n - 1) as f64).cos();
+        buf[i] = Complex::new(v * w, 0.0);
+    }
+    FftPlanner::new().plan_fft_forward(nfft).process(&mut buf);
+    let df = fs_hz / nfft as f64;
+    let k_lo = (lo / df).ceil() as usize;
+    let k_hi = ((hi / df).floor() as usize).min(nfft / 2 - 1);
+    if k_lo < 1 || k_hi <= k_lo + 1 {
+        return None;
+    }
+    let mag = |k: usize| buf[k].norm().max(f64::MIN_POSITIVE).ln();
+    let k = (k_lo..=k_hi).max_by(|&a, &b| mag(a).total_cmp(&mag(b)))?;
+    if k == k_lo || k == k_hi {
+        return None;
+    }
+    let (m0, m1, m2) = (mag(k - 1), mag(k), mag(k + 1));
+    let den = m0 - 2.0 * m1 + m2;
+    let delta = if den < 0.0 {
+        (0.5 * (m0 - m2) / den).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    };
+    Some((k as f64 + delta) * df)
+}
+
+/// Fits a free decay `e^{−σt}(A cos ω_d t + B sin ω_d t) + C` to `values` (uniform at
+/// `fs_hz`), searching the mode between `band_hz.0` and `band_hz.1` (module doc). Returns
+/// `Ok(None)` when no peak inside the band is found (the largest is on an edge).
+pub fn fit_free_decay(
+    values: &[f64],
+    fs_hz: f64,
+    band_hz: (f64, f64),
+) -> Result<Option<TailFit>, ModalError> {
+    const MIN_SAMPLES: usize = 16;
+    if values.len() < MIN_SAMPLES {
+        return Err(ModalError::TooShort {
+            len: values.len(),
+            min: MIN_SAMPLES,
+        });
+    }
+    if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(ModalError::NonFinite { index, value });
+    }
+    let nyquist_hz = fs_hz / 2.0;
+    let (lo, hi) = band_hz;
+    if !(fs_hz.is_finite() && lo > 0.0 && lo < hi && hi < nyquist_hz) {
+        return Err(ModalError::BadBand {
+            low_hz: lo,
+            high_hz: hi,
+            nyquist_hz,
+        });
+    }
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    let y: Vec<f64> = values.iter().map(|v| v - mean).collect();
+    let dt = 1.0 / fs_hz;
+    let Some(f0) = coarse_peak_hz(&y, fs_hz, lo, hi) else {
+        return Ok(None);
+    };
+    let w0 = 2.0 * PI * f0;
+    // Start: the best σ on a grid of damping ratios, (A, B, C) linear.
+    let mut best: Option<(f64, Vector3<f64>, f64)> = None;
+    for zeta in [0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2] {
+        let s = zeta * w0;
+        if let Some((x, rss)) = linear_part(&y, dt, w0, s) {
+            if best.as_ref().is_none_or(|b| rss < b.2) {
+                best = Some((s, x, rss));
+            }
+        }
+    }
+    let Some((s0, x0, mut rss)) = best else {
+        return Ok(None);
+    };
+    let mut p = Vector5::new(x0[0], x0[1], x0[2], w0, s0);
+    // Levenberg–Marquardt.
+    let mut lambda = 1e-3;
+    let normal = |p: &Vector5<f64>| {
+        let mut jtj = Matrix5::zeros();
+        let mut jtr = Vector5::zeros();
+        let mut rss = 0.0;
+        for (i, &v) in y.iter().enumerate() {
+            let (m, j) = model(p, i as f64 * dt);
+            let r = v - m;
+            jtj += j * j.transpose();
+            jtr += j * r;
+            rss += r * r;
+        }
+        (jtj, jtr, rss)
+    };
+    let (mut jtj, mut jtr, _) = normal(&p);
+    for _ in 0..100 {
+        let mut a = jtj;
+        for d in 0..5 {
+            a[(d, d)] *= 1.0 + lambda;
+        }
+        let Some(step) = a.lu().solve(&jtr) else {
+            break;
+        };
+        let trial = p + step;
+        let (tj, tr, trss) = normal(&trial);
+        if trss < rss {
+            let done = (rss - trss) <= 1e-12 * rss.max(f64::MIN_POSITIVE);
+            p = trial;
+            rss = trss;
+            jtj = tj;
+            jtr = tr;
+            lambda = (lambda * 0.3).max(1e-12);
+            if done {
+                break;
+            }
+        } else {
+            lambda *= 10.0;
+            if lambda > 1e12 {
+                break;
+            }
+        }
+    }
+    let n = y.len() as f64;
+    let s2 = rss / (n - 5.0);
+    let cov = jtj.try_inverse().map(|m| m * s2);
+    let (w, s) = (p[3], p[4]);
+    let wn = (w * w + s * s).sqrt();
+    let fn_hz = wn / (2.0 * PI);
+    let (var_w, var_s) = cov.map_or((f64::NAN, f64::NAN), |c| (c[(3, 3)], c[(4, 4)]));
+    let amplitude = (p[0] * p[0] + p[1] * p[1]).sqrt();
+    let rms = (rss / n).sqrt();
+    let duration_s = n * dt;
+    Ok(Some(TailFit {
+        fn_hz,
+        fn_std_hz: var_w.max(0.0).sqrt() / (2.0 * PI),
+        damping_ratio: s / wn,
+        damping_std: var_s.max(0.0).sqrt() / wn,
+        amplitude_mps2: amplitude,
+        residual_rms_mps2: rms,
+        snr_db: 20.0 * (amplitude / rms.max(f64::MIN_POSITIVE)).log10(),
+        duration_s,
+        cycles: duration_s * fn_hz,
+        coarse_fn_hz: f0,
+    }))
+}
+
+/// Why a tail's estimate was not used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rejection {
+    /// The tail is shorter than `min_cycles` (the next vehicle came too soon).
+    TooShort,
+    /// The acceleration over the tail could not be read (not received, evicted, gap).
+    NoAccel,
+    /// No spectral peak inside the search band.
+    NoPeak,
+    /// SNR below `min_snr_db`.
+    LowSnr,
+    /// fn standard error above `max_fn_rel_std`.
+    Uncertain,
+    /// ζ outside (0, `max_damping_ratio`).
+    Damping,
+}
+
+/// What happened to one event's tail.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TailRecord {
+    /// The event whose tail it is.
+    pub event_id: u64,
+    /// Tail start (strain clock), ns.
+    pub start_ns: u64,
+    /// Tail end, ns.
+    pub end_ns: u64,
+    /// The fit, when there was one.
+    pub fit: Option<TailFit>,
+    /// Why it was not used, if it was not.
+    pub rejected: Option<Rejection>,
+}
+
+/// Default search band around the reference fn, as a fraction of it.
+pub const DEFAULT_SEARCH_BAND_FRACTION: f64 = 0.3;
+/// Default delay of the tail start after the event's strain is back at baseline, s.
+pub const DEFAULT_TAIL_DELAY_S: f64 = 0.0;
+/// Default longest tail analysed, s.
+pub const DEFAULT_MAX_TAIL_S: f64 = 10.0;
+/// Default margin between the tail's end and the next vehicle's trigger, s.
+pub const DEFAULT_GUARD_S: f64 = 3.0;
+/// Default minimum tail length, cycles of fn.
+pub const DEFAULT_MIN_CYCLES: f64 = 6.0;
+/// Default minimum SNR, dB.
+pub const DEFAULT_MIN_SNR_DB: f64 = 12.0;
+/// Default largest relative fn standard error of one tail.
+pub const DEFAULT_MAX_FN_REL_STD: f64 = 0.005;
+/// Default largest damping ratio accepted.
+pub const DEFAULT_MAX_DAMPING_RATIO: f64 = 0.2;
+/// Default number of recent accepted tails the tracked fn is the median of.
+pub const DEFAULT_WINDOW: usize = 15;
+/// Default accepted tails before the tracked fn replaces the configured one.
+pub const DEFAULT_MIN_TAILS: usize = 5;
+/// Default accepted tails whose median is the learned baseline.
+pub const DEFAULT_BASELINE_TAILS: usize = 15;
+/// Default half-width of the drift band around the baseline, fraction (5 % EI → 2.5 % fn).
+pub const DEFAULT_DRIFT_BAND_FRACTION: f64 = 0.015;
+/// Default consecutive accepted tails outside (or back inside) the band to change state.
+pub const DEFAULT_DRIFT_DEBOUNCE: usize = 3;
+/// Tail records kept for reports.
+pub const RECORDS_KEPT: usize = 4096;
+
+/// `[modal]`: fn and damping from each vehicle's free-vibration tail (module doc).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModalConfig {
+    /// Estimate fn and damping from every tail, track fn, raise drift alerts.
+    pub enabled: bool,
+    /// Use the tracked fn in Eq. 8.4 (and the strain-only low-pass) instead of the
+    /// configured fn, once `min_tails` tails are in (needs `enabled`).
+    pub use_tracked_fn: bool,
+    /// fn is searched within `fn_ref·(1 ± fraction)`, fn_ref the configured fn (0 < f < 1).
+    pub search_band_fraction: f64,
+    /// The tail starts this long after the strain is back at baseline, s (≥ 0).
+    pub tail_delay_s: f64,
+    /// Longest tail analysed, s (> 0).
+    pub max_tail_s: f64,
+    /// The tail ends this long before the next vehicle triggers the detector, s (≥ 0).
+    pub guard_s: f64,
+    /// Shorter tails (in cycles of fn) are rejected (> 0).
+    pub min_cycles: f64,
+    /// Tails with an SNR (initial amplitude / residual RMS) below this are rejected, dB.
+    pub min_snr_db: f64,
+    /// Tails whose fn standard error exceeds this fraction of fn are rejected (> 0).
+    pub max_fn_rel_std: f64,
+    /// Tails with a damping ratio outside (0, this) are rejected (0 < v < 1).
+    pub max_damping_ratio: f64,
+    /// The tracked fn is the median of this many recent accepted tails (≥ 1).
+    pub window: usize,
+    /// Accepted tails before the tracked fn is used (1 ≤ n ≤ window).
+    pub min_tails: usize,
+    /// Baseline fn for drift alerts, Hz (> 0). Unset: the median of the first
+    /// `baseline_tails` accepted tails.
+    pub baseline_fn_hz: Option<f64>,
+    /// Accepted tails that make the learned baseline (≥ 1).
+    pub baseline_tails: usize,
+    /// Drift alert when the tracked fn leaves `baseline·(1 ± this)` (0 < v < 1).
+    pub drift_band_fraction: f64,
+    /// Consecutive accepted tails outside the band before the alert, and back inside
+    /// before it can fire again (≥ 1).
+    pub drift_debounce: usize,
+}
+
+impl Default for ModalConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            use_tracked_fn: true,
+            search_band_fraction: DEFAULT_SEARCH_BAND_FRACTION,
+            tail_delay_s: DEFAULT_TAIL_DELAY_S,
+            max_tail_s: DEFAULT_MAX_TAIL_S,
+            guard_s: DEFAULT_GUARD_S,
+            min_cycles: DEFAULT_MIN_CYCLES,
+            min_snr_db: DEFAULT_MIN_SNR_DB,
+            max_fn_rel_std: DEFAULT_MAX_FN_REL_STD,
+            max_damping_ratio: DEFAULT_MAX_DAMPING_RATIO,
+            window: DEFAULT_WINDOW,
+            min_tails: DEFAULT_MIN_TAILS,
+            baseline_fn_hz: None,
+            baseline_tails: DEFAULT_BASELINE_TAILS,
+            drift_band_fraction: DEFAULT_DRIFT_BAND_FRACTION,
+            drift_debounce: DEFAULT_DRIFT_DEBOUNCE,
+        }
+    }
+}
+
+impl ModalConfig {
+    /// Every out-of-range value, each with its `modal.` key.
+    pub fn validate(&self) -> Vec<ConfigError> {
+        let mut errs = Vec::new();
+        let mut check = |key: &str, v: f64, ok: bool, allowed: &str| {
+            if !v.is_finite() || !ok {
+                errs.push(ConfigError::OutOfRange {
+                    key: format!("modal.{key}"),
+                    allowed: allowed.into(),
+                    got: format!("{v}"),
+                });
+            }
+        };
+        let frac = |v: f64| v > 0.0 && v < 1.0;
+        check(
+            "search_band_fraction",
+            self.search_band_fraction,
+            frac(self.search_band_fraction),
+            "in (0, 1)",
+        );
+        check(
+            "tail_delay_s",
+            self.tail_delay_s,
+            self.tail_delay_s >= 0.0,
+            ">= 0",
+        );
+        check("max_tail_s", self.max_tail_s, self.max_tail_s > 0.0, "> 0");
+        check("guard_s", self.guard_s, self.guard_s >= 0.0, ">= 0");
+        check("min_cycles", self.min_cycles, self.min_cycles > 0.0, "> 0");
+        check("min_snr_db", self.min_snr_db, true, "finite");
+        check(
+            "max_fn_rel_std",
+            self.max_fn_rel_std,
+            self.max_fn_rel_std > 0.0,
+            "> 0",
+        );
+        check(
+            "max_damping_ratio",
+            self.max_damping_ratio,
+            frac(self.max_damping_ratio),
+            "in (0, 1)",
+        );
+        check("window", self.window as f64, self.window >= 1, ">= 1");
+        check(
+            "min_tails",
+            self.min_tails as f64,
+            self.min_tails >= 1 && self.min_tails <= self.window,
+            &format!("in 1..=modal.window = {}", self.window),
+        );
+        if let Some(f) = self.baseline_fn_hz {
+            check("baseline_fn_hz", f, f > 0.0, "> 0");
+        }
+        check(
+            "baseline_tails",
+            self.baseline_tails as f64,
+            self.baseline_tails >= 1,
+            ">= 1",
+        );
+        check(
+            "drift_band_fraction",
+            self.drift_band_fraction,
+            frac(self.drift_band_fraction),
+            "in (0, 1)",
+        );
+        check(
+            "drift_debounce",
+            self.drift_debounce as f64,
+            self.drift_debounce >= 1,
+            ">= 1",
+        );
+        errs
+    }
+}
+
+/// Which fn an event's DLS used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FnSource {
+    /// The configured (or recorded) bridge fn.
+    Configured,
+    /// The tracked fn of [`ModalTracker`].
+    Tracked,
+}
+
+impl FnSource {
+    /// The string carried in `Event::fn_source`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FnSource::Configured => "configured",
+            FnSource::Tracked => "tracked",
+        }
+    }
+}
+
+/// Where the drift detector stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DriftState {
+    /// Learning the baseline (or modal tracking off).
+    Learning,
+    /// Tracked fn inside the band.
+    Normal,
+    /// Tracked fn outside the band; the alert has been raised.
+    Drifted,
+}
+
+/// The modal part of the status reply.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModalStatus {
+    /// Tails analysed.
+    pub tails: u64,
+    /// Tails accepted.
+    pub tails_accepted: u64,
+    /// Tails rejected, by reason.
+    pub tails_rejected: std::collections::BTreeMap<Rejection, u64>,
+    /// Tracked fn (median of the window), Hz.
+    pub tracked_fn_hz: Option<f64>,
+    /// Its standard error, Hz.
+    pub tracked_fn_std_hz: Option<f64>,
+    /// Median damping ratio over the window.
+    pub tracked_damping_ratio: Option<f64>,
+    /// Baseline fn for drift, Hz (configured or learned).
+    pub baseline_fn_hz: Option<f64>,
+    /// Drift state.
+    pub drift_state: DriftState,
+    /// Drift alerts raised.
+    pub drift_alerts: u64,
+    /// The latest accepted fit.
+    pub last_fit: Option<TailFit>,
+}
+
+#[derive(Debug, Clone)]
+struct PendingTail {
+    event_id: u64,
+    start_ns: u64,
+    /// First trigger of the detector after the event, ns.
+    next_trigger_ns: Option<u64>,
+}
+
+/// Tails → fits → tracked fn → drift alerts, for one bridge.
+#[derive(Debug, Clone)]
+pub struct ModalTracker {
+    cfg: ModalConfig,
+    bridge_id: String,
+    configured_fn_hz: f64,
+    post_trigger_ns: u64,
+    pending: VecDeque<PendingTail>,
+    was_open: bool,
+    last_trigger_ns: Option<u64>,
+    accepted: VecDeque<(f64, f64)>,
+    learning: Vec<f64>,
+    baseline_fn_hz: Option<f64>,
+    drift: DriftState,
+    streak: usize,
+    records: VecDeque<TailRecord>,
+    alerts: Vec<Alert>,
+    status: ModalStatus,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+impl ModalTracker {
+    /// For a bridge whose configured fn is `configured_fn_hz`; the detector keeps
+    /// `post_trigger_s` after an event's end (the tail starts before that).
+    pub fn new(
+        cfg: &ModalConfig,
+        bridge_id: &str,
+        configured_fn_hz: f64,
+        post_trigger_s: f64,
+    ) -> Self {
+        Self {
+            cfg: cfg.clone(),
+            bridge_id: bridge_id.to_string(),
+            configured_fn_hz,
+            post_trigger_ns: s_to_ns(post_trigger_s),
+            pending: VecDeque::new(),
+            was_open: false,
+            last_trigger_ns: None,
+            accepted: VecDeque::new(),
+            learning: Vec::new(),
+            baseline_fn_hz: cfg.baseline_fn_hz,
+            drift: if cfg.baseline_fn_hz.is_some() {
+                DriftState::Normal
+            } else {
+                DriftState::Learning
+            },
+            streak: 0,
+            records: VecDeque::new(),
+            alerts: Vec::new(),
+            status: ModalStatus {
+                tails: 0,
+                tails_accepted: 0,
+                tails_rejected: Default::default(),
+                tracked_fn_hz: None,
+                tracked_fn_std_hz: None,
+                tracked_damping_ratio: None,
+                baseline_fn_hz: cfg.baseline_fn_hz,
+                drift_state: DriftState::Learning,
+                drift_alerts: 0,
+                last_fit: None,
+            },
+        }
+    }
+
+    /// Whether tails are analysed at all.
+    pub fn enabled(&self) -> bool {
+        self.cfg.enabled
+    }
+
+    /// The fn for the next event's DLS, and where it comes from.
+    pub fn fn_for_event(&self) -> (f64, FnSource) {
+        match self.status.tracked_fn_hz {
+            Some(f)
+                if self.cfg.enabled
+                    && self.cfg.use_tracked_fn
+                    && self.accepted.len() >= self.cfg.min_tails =>
+            {
+                (f, FnSource::Tracked)
+            }
+            _ => (self.configured_fn_hz, FnSource::Configured),
+        }
+    }
+
+    /// Status snapshot.
+    pub fn status(&self) -> ModalStatus {
+        let mut s = self.status.clone();
+        s.baseline_fn_hz = self.baseline_fn_hz;
+        s.drift_state = self.drift;
+        s
+    }
+
+    /// What happened to the recent tails (at most [`RECORDS_KEPT`]), oldest first.
+    pub fn records(&self) -> impl Iterator<Item = &TailRecord> {
+        self.records.iter()
+    }
+
+    /// Drift alerts raised since the last call.
+    pub fn take_alerts(&mut self) -> Vec<Alert> {
+        std::mem::take(&mut self.alerts)
+    }
+
+    /// After each strain batch: whether the detector has an event open, and the newest
+    /// strain time. A new opening cuts every pending tail.
+    pub fn on_strain(&mut self, detector_open: bool, last_strain_ns: Option<u64>) {
+        if !self.cfg.enabled {
+            return;
+        }
+        if detector_open && !self.was_open {
+            if let Some(t) = last_strain_ns {
+                self.last_trigger_ns = Some(t);
+                for p in self.pending.iter_mut() {
+                    if p.next_trigger_ns.is_none()
+                        && t > p.start_ns.saturating_sub(self.post_trigger_ns)
+                    {
+                        p.next_trigger_ns = Some(t);
+                    }
+                }
+            }
+        }
+        self.was_open = detector_open;
+    }
+
+    /// A vehicle's event was emitted as `event_id`: its tail is queued (not for
+    /// `truncated` events). `detector_open`: whether the next event is already open.
+    pub fn on_event(&mut self, ev: &DetectedEvent, event_id: u64, detector_open: bool) {
+        if !self.cfg.enabled || ev.flags.contains(&Flag::Truncated) {
+            return;
+        }
+        let start_ns = ev
+            .end_ns
+            .saturating_sub(self.post_trigger_ns)
+            .saturating_add(s_to_ns(self.cfg.tail_delay_s));
+        let next_trigger_ns = if detector_open {
+            self.last_trigger_ns.filter(|&t| t > ev.peak_time_ns)
+        } else {
+            None
+        };
+        self.pending.push_back(PendingTail {
+            event_id,
+            start_ns,
+            next_trigger_ns,
+        });
+    }
+
+    /// Analyses every pending tail whose acceleration is in (or that waited long enough,
+    /// or all at the end of the stream).
+    pub fn poll(
+        &mut self,
+        accel: &AccelHistory,
+        last_strain_ns: Option<u64>,
+        wait_ns: u64,
+        end_of_stream: bool,
+    ) {
+        while let Some(p) = self.pending.front().cloned() {
+            let mut end = p.start_ns.saturating_add(s_to_ns(self.cfg.max_tail_s));
+            if let Some(t) = p.next_trigger_ns {
+                end = end.min(t.saturating_sub(s_to_ns(self.cfg.guard_s)));
+            }
+            let waited = last_strain_ns.is_some_and(|t| t >= end.saturating_add(wait_ns));
+            if !(end_of_stream
+                || waited
+                || accel.covers(end)
+                || p.next_trigger_ns.is_some() && accel.covers(end))
+            {
+                break;
+            }
+            self.pending.pop_front();
+            self.analyse(p.event_id, p.start_ns, end, accel);
+        }
+    }
+
+    fn analyse(&mut self, event_id: u64, start_ns: u64, end_ns: u64, accel: &AccelHistory) {
+        let c = &self.cfg;
+        let fn_ref = self.configured_fn_hz;
+        let mut record = TailRecord {
+            event_id,
+            start_ns,
+            end_ns,
+            fit: None,
+            rejected: None,
+        };
+        let min_len_ns = s_to_ns(c.min_cycles / fn_ref);
+        let result = if end_ns <= start_ns || end_ns - start_ns < min_len_ns {
+            Err(Rejection::TooShort)
+        } else {
+            match accel.window(start_ns, end_ns, start_ns) {
+                Err(_) => Err(Rejection::NoAccel),
+                Ok(w) if w.values.len() < 16 || w.period_ns == 0 => Err(Rejection::NoAccel),
+                Ok(w) => {
+                    let fs = NS_PER_S / w.period_ns as f64;
+                    let band = (
+                        fn_ref * (1.0 - c.search_band_fraction),
+                        (fn_ref * (1.0 + c.search_band_fraction)).min(0.45 * fs),
+                    );
+                    match fit_free_decay(&w.values, fs, band) {
+                        Err(_) => Err(Rejection::NoAccel),
+                        Ok(None) => Err(Rejection::NoPeak),
+                        Ok(Some(f)) => {
+                            record.fit = Some(f);
+                            if f.cycles < c.min_cycles {
+                                Err(Rejection::TooShort)
+                            } else if !(f.snr_db >= c.min_snr_db) {
+                                Err(Rejection::LowSnr)
+                            } else if !(f.fn_std_hz <= c.max_fn_rel_std * f.fn_hz) {
+                                Err(Rejection::Uncertain)
+                            } else if !(f.damping_ratio > 0.0
+                                && f.damping_ratio < c.max_damping_ratio)
+                            {
+                                Err(Rejection::Damping)
+                            } else if !(band.0..=band.1).contains(&f.fn_hz) {
+                                Err(Rejection::NoPeak)
+                            } else {
+                                Ok(f)
+                            }
+                        }
+                    }
+                }
+            }
+        };
+        self.status.tails += 1;
+        match result {
+            Ok(f) => {
+                self.status.tails_accepted += 1;
+                self.status.last_fit = Some(f);
+                self.accept(f, event_id, end_ns);
+            }
+            Err(r) => {
+                record.rejected = Some(r);
+                *self.status.tails_rejected.entry(r).or_default() += 1;
+                tracing::debug!(event_id, reason = ?r, "modal tail rejected");
+            }
+        }
+        if self.records.len() == RECORDS_KEPT {
+            self.records.pop_front();
+        }
+        self.records.push_back(record);
+    }
+
+    fn accept(&mut self, f: TailFit, event_id: u64, time_ns: u64) {
+        let c = self.cfg.clone();
+        if self.accepted.len() == c.window {
+            self.accepted.pop_front();
+        }
+        self.accepted.push_back((f.fn_hz, f.damping_ratio));
+        let mut fns: Vec<f64> = self.accepted.iter().map(|a| a.0).collect();
+        let mut zs: Vec<f64> = self.accepted.iter().map(|a| a.1).collect();
+        let med = median(&mut fns);
+        let mut dev: Vec<f64> = fns.iter().map(|v| (v - med).abs()).collect();
+        let mad = median(&mut dev);
+        let n = fns.len() as f64;
+        self.status.tracked_fn_hz = Some(med);
+        self.status.tracked_fn_std_hz = Some(1.2533 * 1.4826 * mad / n.sqrt());
+        self.status.tracked_damping_ratio = Some(median(&mut zs));
+        tracing::debug!(
+            event_id,
+            fn_hz = f.fn_hz,
+            damping = f.damping_ratio,
+            tracked_fn_hz = med,
+            "modal tail accepted"
+        );
+
+        let Some(base) = self.baseline_fn_hz else {
+            self.learning.push(f.fn_hz);
+            if self.learning.len() >= c.baseline_tails {
+                let b = median(&mut self.learning.clone());
+                self.baseline_fn_hz = Some(b);
+                self.drift = DriftState::Normal;
+                tracing::info!(baseline_fn_hz = b, "modal baseline learned");
+            }
+            return;
+        };
+        if self.accepted.len() < c.min_tails {
+            return;
+        }
+        let rel = med / base - 1.0;
+        let outside = rel.abs() > c.drift_band_fraction;
+        match (self.drift, outside) {
+            (DriftState::Normal, true) | (DriftState::Drifted, false) => self.streak += 1,
+            _ => self.streak = 0,
+        }
+        if self.streak >= c.drift_debounce {
+            self.streak = 0;
+            if self.drift == DriftState::Normal {
+                self.drift = DriftState::Drifted;
+                self.status.drift_alerts += 1;
+                let sd = self.status.tracked_fn_std_hz.unwrap_or(f64::NAN);
+                let alert = Alert {
+                    bridge: self.bridge_id.clone(),
+                    time_ns,
+                    kind: AlertKind::FnDrift,
+                    event_id: Some(event_id),
+                    daf: None,
+                    threshold_daf: None,
+                    message: format!(
+                        "tracked fn {med:.4} Hz (± {sd:.4}) is {:+.2} % from the baseline {base:.4} Hz, outside the ±{:.2} % band for {} tails: possible stiffness change (EI ∝ fn², {:+.1} %)",
+                        100.0 * rel,
+                        100.0 * c.drift_band_fraction,
+                        c.drift_debounce,
+                        100.0 * ((med / base).powi(2) - 1.0)
+                    ),
+                };
+                tracing::warn!(tracked_fn_hz = med, baseline_fn_hz = base, "fn drift alert");
+                self.alerts.push(alert);
+            } else {
+                self.drift = DriftState::Normal;
+                tracing::info!(
+                    tracked_fn_hz = med,
+                    baseline_fn_hz = base,
+                    "fn back inside the drift band"
+                );
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    /// `a0·e^{−ζωt}·cos(ω_d t + φ) + offset` plus white noise σ, at fs.
+    fn decay(
+        fn_hz: f64,
+        zeta: f64,
+        a0: f64,
+        fs: f64,
+        dur_s: f64,
+        noise: f64,
+        seed: u64,
+    ) -> Vec<f64> {
+        let w = 2.0 * PI * fn_hz;
+        let wd = w * (1.0 - zeta * zeta).sqrt();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let n01 = Normal::new(0.0, 1.0).unwrap();
+        (0..(dur_s * fs) as usize)
+            .map(|i| {
+                let t = i as f64 / fs;
+                a0 * (-zeta * w * t).exp() * (wd * t + 0.4).cos()
+                    + 0.003
+                    + noise * n01.sample(&mut rng)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn noise_free_damped_sinusoid_is_recovered_exactly() {
+        for (f, z) in [(2.62, 0.03), (3.39, 0.01), (5.1, 0.05), (8.6, 0.03)] {
+            let y = decay(f, z, 0.03, 200.0, 6.0, 0.0, 1);
+            let fit = fit_free_decay(&y, 200.0, (0.7 * f, 1.3 * f))
+                .unwrap()
+                .unwrap();
+            assert!((fit.fn_hz / f - 1.0).abs() < 1e-6, "{f}: {fit:?}");
+            assert!((fit.damping_ratio - z).abs() < 1e-6, "{f}: {fit:?}");
+            assert!((fit.amplitude_mps2 - 0.03).abs() < 1e-6 * 0.03 * 1e3);
+            assert!(fit.snr_db > 80.0);
+        }
+    }
+
+    #[test]
+    fn noisy_tails_scatter_as_the_fit_says() {
+        // MEMS-like noise: σ = 25 µg/√Hz · g · √(fs/2) ≈ 2.45e-3 m/s² at 200 Hz.
+        let (f, z, sigma) = (3.39, 0.03, 2.45e-3);
+        let mut fe = Vec::new();
+        let mut ze = Vec::new();
+        let mut std = Vec::new();
+        for seed in 0..40 {
+            let y = decay(f, z, 0.02, 200.0, 6.0, sigma, seed);
+            let fit = fit_free_decay(&y, 200.0, (0.7 * f, 1.3 * f))
+                .unwrap()
+                .unwrap();
+            fe.push(fit.fn_hz / f - 1.0);
+            ze.push(fit.damping_ratio - z);
+            std.push(fit.fn_std_hz / f);
+        }
+        let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        // Unbiased (mean within 3 standard errors of 0) and the claimed standard error
+        // within a factor 1.5 of the observed scatter.
+        let (rf, rz) = (rms(&fe), rms(&ze));
+        assert!(
+            mean(&fe).abs() < 3.0 * rf / 40f64.sqrt(),
+            "fn bias {} rms {rf}",
+            mean(&fe)
+        );
+        assert!(
+            mean(&ze).abs() < 3.0 * rz / 40f64.sqrt(),
+            "ζ bias {} rms {rz}",
+            mean(&ze)
+        );
+        let claimed = mean(&std);
+        assert!(
+            claimed / rf > 0.67 && claimed / rf < 1.5,
+            "claimed {claimed} observed {rf}"
+        );
+        assert!(rf < 2e-3 && rz < 3e-3, "fn rms {rf}, ζ rms {rz}");
+    }
+
+    #[test]
+    fn pure_noise_and_bad_input_are_rejected_not_fitted() {
+        let noise = decay(3.39, 0.03, 0.0, 200.0, 6.0, 2.45e-3, 7);
+        match fit_free_decay(&noise, 200.0, (2.4, 4.4)).unwrap() {
+            None => {}
+            Some(fit) => assert!(fit.snr_db < DEFAULT_MIN_SNR_DB, "{fit:?}"),
+        }
+        assert!(matches!(
+            fit_free_decay(&[0.0; 8], 200.0, (2.0, 4.0)),
+            Err(ModalError::TooShort { len: 8, .. })
+        ));
+        let mut y = decay(3.39, 0.03, 0.02, 200.0, 2.0, 0.0, 0);
+        y[17] = f64::NAN;
+        assert!(matches!(
+            fit_free_decay(&y, 200.0, (2.0, 4.0)),
+            Err(ModalError::NonFinite { index: 17, .. })
+        ));
+        assert!(matches!(
+            fit_free_decay(&y[18..], 200.0, (2.0, 150.0)),
+            Err(ModalError::BadBand { .. })
+        ));
+        // A mode outside the band: the largest in-band magnitude is on the edge.
+        let y = decay(6.0, 0.03, 0.02, 200.0, 6.0, 0.0, 0);
+        assert_eq!(fit_free_decay(&y, 200.0, (2.4, 4.4)).unwrap(), None);
+    }
+
+    #[test]
+    fn config_validation_names_every_key() {
+        assert!(ModalConfig::default().validate().is_empty());
+        let bad = ModalConfig {
+            search_band_fraction: 1.5,
+            max_tail_s: 0.0,
+            window: 3,
+            min_tails: 4,
+            baseline_fn_hz: Some(-1.0),
+            drift_debounce: 0,
+            ..Default::default()
+        };
+        let keys: Vec<String> = bad
+            .validate()
+            .into_iter()
+            .map(|e| match e {
+                ConfigError::OutOfRange { key, .. } => key,
+                other => panic!("{other}"),
+            })
+            .collect();
+        assert_eq!(
+            keys,
+            [
+                "modal.search_band_fraction",
+                "modal.max_tail_s",
+                "modal.min_tails",
+                "modal.baseline_fn_hz",
+                "modal.drift_debounce"
+            ]
+        );
+    }
+
+    fn tracker(cfg: ModalConfig) -> ModalTracker {
+        ModalTracker::new(&cfg, "b1", 3.39, 2.0)
+    }
+
+    fn fit(fn_hz: f64) -> TailFit {
+        TailFit {
+            fn_hz,
+            fn_std_hz: 0.001,
+            damping_ratio: 0.03,
+            damping_std: 0.001,
+            amplitude_mps2: 0.02,
+            residual_rms_mps2: 0.001,
+            snr_db: 26.0,
+            duration_s: 5.0,
+            cycles: 17.0,
+            coarse_fn_hz: fn_hz,
+        }
+    }
+
+    #[test]
+    fn median_tracks_and_one_lasting_step_gives_one_alert() {
+        let cfg = ModalConfig {
+            enabled: true,
+            ..Default::default()
+        };
+        let mut t = tracker(cfg.clone());
+        // Before min_tails: the configured fn.
+        assert_eq!(t.fn_for_event(), (3.39, FnSource::Configured));
+        let mut alerts_at = Vec::new();
+        // 40 tails at 3.30 ± 0.3 % (alternating), one outlier, then 40 at 2.5 % lower.
+        for k in 0..80u64 {
+            let base = if k < 40 { 3.30 } else { 3.30 * 0.975 };
+            let jitter = if k % 2 == 0 { 1.003 } else { 0.997 };
+            let v = if k == 20 { 4.0 } else { base * jitter };
+            t.accept(fit(v), k, k);
+            if !t.take_alerts().is_empty() {
+                alerts_at.push(k);
+            }
+            if k == 4 {
+                let (f, s) = t.fn_for_event();
+                assert_eq!(s, FnSource::Tracked);
+                assert!((f / 3.30 - 1.0).abs() < 0.004, "{f}");
+            }
+        }
+        // Baseline learned from the first 15 (outlier-free) tails; the median flips after
+        // 8 post-step tails, plus 3 to debounce.
+        let st = t.status();
+        assert!((st.baseline_fn_hz.unwrap() / 3.30 - 1.0).abs() < 0.004);
+        assert_eq!(alerts_at.len(), 1, "{alerts_at:?}");
+        assert!((40..=40 + 8 + 3).contains(&alerts_at[0]), "{alerts_at:?}");
+        assert_eq!(st.drift_state, DriftState::Drifted);
+        assert!((st.tracked_fn_hz.unwrap() / (3.30 * 0.975) - 1.0).abs() < 0.004);
+        // Without a step, no alert at all.
+        let mut t = tracker(cfg.clone());
+        for k in 0..80u64 {
+            t.accept(fit(3.30 * if k % 2 == 0 { 1.004 } else { 0.996 }), k, k);
+        }
+        assert!(t.take_alerts().is_empty());
+        assert_eq!(t.status().drift_state, DriftState::Normal);
+        // Tracking off: always the configured fn.
+        let mut t = tracker(ModalConfig {
+            use_tracked_fn: false,
+            ..cfg
+        });
+        for k in 0..10 {
+            t.accept(fit(3.30), k, k);
+        }
+        assert_eq!(t.fn_for_event(), (3.39, FnSource::Configured));
+    }
+}
