@@ -339,8 +339,12 @@ pub struct TailRecord {
 
 /// Default search band around the reference fn, as a fraction of it.
 pub const DEFAULT_SEARCH_BAND_FRACTION: f64 = 0.3;
-/// Default delay of the tail start after the event's strain is back at baseline, s.
-pub const DEFAULT_TAIL_DELAY_S: f64 = 0.0;
+/// Default delay of the tail start after the detector's end of the event, s. The end (strain
+/// below the end level for `hold_s`) comes 0.1–0.6 s *before* a BD7's last axle leaves a 30 m
+/// span at 40–110 km/h (its light last axles barely strain the deck near the support), and a
+/// tail that starts with an axle on has a forced part that moved fn by up to 1.5 % and ζ by
+/// up to 0.02; 1 s later the tail is free (and mode 3, ζ ≈ 6 %, has decayed).
+pub const DEFAULT_TAIL_DELAY_S: f64 = 1.0;
 /// Default longest tail analysed, s.
 pub const DEFAULT_MAX_TAIL_S: f64 = 10.0;
 /// Default margin between the tail's end and the next vehicle's trigger, s.

@@ -218,6 +218,26 @@ pub fn summary(o: &ReplayOutcome) -> String {
             max_err
         ));
     }
+    if let Some((m, _)) = &o.modal {
+        let opt = |v: Option<f64>, d: usize| v.map_or("—".to_string(), |x| format!("{x:.d$}"));
+        let rejected: Vec<String> = m
+            .tails_rejected
+            .iter()
+            .map(|(r, n)| format!("{r:?} {n}"))
+            .collect();
+        s.push_str(&format!(
+            "modal: {} tails, {} accepted (rejected: {}); tracked fn {} ± {} Hz, damping {}, baseline {} Hz, drift {:?}, {} drift alert(s)\n",
+            m.tails,
+            m.tails_accepted,
+            if rejected.is_empty() { "none".into() } else { rejected.join(", ") },
+            opt(m.tracked_fn_hz, 4),
+            opt(m.tracked_fn_std_hz, 4),
+            opt(m.tracked_damping_ratio, 4),
+            opt(m.baseline_fn_hz, 4),
+            m.drift_state,
+            m.drift_alerts
+        ));
+    }
     s
 }
 

@@ -502,6 +502,7 @@ mod tests {
             axle_spacings_m: vec![3.5, 1.3],
             enter_time_ns: 1_700_000_002_000_000_000,
             leave_time_ns: 1_700_000_004_000_000_000,
+            bridge_fn_hz: 3.39,
         }
     }
 

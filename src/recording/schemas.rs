@@ -43,11 +43,13 @@ pub const TRUTH: &str = r#"{
     "axle_loads_kg": { "type": "array", "items": { "type": "number" } },
     "axle_spacings_m": { "type": "array", "items": { "type": "number" } },
     "enter_time_ns": { "type": "integer", "minimum": 0 },
-    "leave_time_ns": { "type": "integer", "minimum": 0 }
+    "leave_time_ns": { "type": "integer", "minimum": 0 },
+    "bridge_fn_hz": { "type": ["number", "null"], "description": "first natural frequency of the bridge during this crossing, Hz (null in older recordings)" }
   },
   "required": ["vehicle_id", "class", "gvw_kg", "speed_kmh", "peak_time_ns", "total_moment_nm",
                "static_moment_nm", "daf", "accel_at_peak_mps2", "strain_peak_ue",
-               "axle_loads_kg", "axle_spacings_m", "enter_time_ns", "leave_time_ns"]
+               "axle_loads_kg", "axle_spacings_m", "enter_time_ns", "leave_time_ns",
+               "bridge_fn_hz"]
 }"#;
 
 /// Schema name of [`TRUTH_SAMPLE`].
@@ -196,6 +198,7 @@ mod tests {
                 axle_spacings_m: vec![],
                 enter_time_ns: 0,
                 leave_time_ns: 0,
+                bridge_fn_hz: 3.0,
             })
             .unwrap(),
         );

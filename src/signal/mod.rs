@@ -33,6 +33,10 @@ pub mod keys {
     pub fn status(bridge: &str) -> String {
         format!("bridge/{bridge}/daf/status")
     }
+    /// Deck temperature, °C (sample batches; optional, used by [`crate::agent::modal`]).
+    pub fn temperature(bridge: &str) -> String {
+        format!("bridge/{bridge}/temperature")
+    }
     /// Simulator ground truth, one record per vehicle.
     pub fn truth(bridge: &str) -> String {
         format!("sim/{bridge}/truth/crossings")
@@ -330,6 +334,14 @@ pub struct Truth {
     pub enter_time_ns: u64,
     /// Time the last axle leaves the bridge, ns.
     pub leave_time_ns: u64,
+    /// First natural frequency of the bridge during this crossing (the FE model, with any
+    /// stiffness change or temperature effect), Hz; `null`/NaN in older recordings.
+    #[serde(default = "nan", deserialize_with = "null_as_nan")]
+    pub bridge_fn_hz: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// The 30 m stock bridge (Table 5.11) as a recording describes it, for tests.

@@ -254,6 +254,8 @@ struct Sinks {
     wav: Option<WavExport>,
     csv: Option<std::io::BufWriter<std::fs::File>>,
     csv_path: PathBuf,
+    /// `bridge/{id}/temperature` (with `[temperature]`).
+    temperature: Option<ChannelId>,
 }
 
 impl Sinks {
@@ -310,8 +312,9 @@ impl Sinks {
 }
 
 fn run_inner(plan: &Plan, out: &Outputs, cleanup: &mut Cleanup) -> Result<Summary, SimulateError> {
-    let beam =
+    let mut beam =
         Beam::new(&plan.beam).map_err(|source| SimulateError::Solver { vehicle: 0, source })?;
+    let mut beam_factor = 1.0;
     let rates = plan.rates;
     let info = &plan.bridge;
     let id = info.id.clone();
@@ -382,7 +385,20 @@ fn run_inner(plan: &Plan, out: &Outputs, cleanup: &mut Cleanup) -> Result<Summar
         wav,
         csv,
         csv_path,
+        temperature: None,
     };
+    let temp_period_ns = plan
+        .temperature
+        .as_ref()
+        .map(|t| (1e9 / t.rate_hz.unwrap_or(scenario::DEFAULT_TEMPERATURE_RATE_HZ)).round() as u64);
+    if let (Some(_), Some((w, ..))) = (&plan.temperature, &mut sinks.mcap) {
+        sinks.temperature = Some(w.add_json_channel(
+            &crate::signal::keys::topic(&crate::signal::keys::temperature(&id)),
+            crate::recording::schemas::SAMPLE_BATCH_NAME,
+            crate::recording::schemas::SAMPLE_BATCH,
+        )?);
+    }
+    let mut next_temp_j: u64 = 0;
 
     let mut sensors = Sensors::new(
         plan.sensors.clone(),
@@ -408,7 +424,8 @@ fn run_inner(plan: &Plan, out: &Outputs, cleanup: &mut Cleanup) -> Result<Summar
         dropped: 0,
     };
     let lcm_ns = lcm(rates.strain_period_ns, rates.accel_period_ns);
-    let c_over_ei = info.gauge_c_m / info.ei_nm2 * 1e6;
+    let mut c_over_ei = info.gauge_c_m / info.ei_nm2 * 1e6;
+    let mut fn_now_hz = info.fn_hz;
     let dt_s = rates.dt_s();
     let start = plan.start_time_ns;
     let clock = plan.sensors.accel_clock_offset_ns;
@@ -420,6 +437,18 @@ fn run_inner(plan: &Plan, out: &Outputs, cleanup: &mut Cleanup) -> Result<Summar
     let n = plan.vehicles.len();
 
     for (k, pv) in plan.vehicles.iter().enumerate() {
+        // Stiffness change / temperature: the bridge of this crossing (module doc).
+        let factor = plan.stiffness_factor_at(rates.step_ns(g0) as f64 * 1e-9);
+        if (factor - beam_factor).abs() > 1e-12 {
+            let mut spec = plan.beam.clone();
+            spec.ei_nm2 *= factor;
+            beam =
+                Beam::new(&spec).map_err(|source| SimulateError::Solver { vehicle: k, source })?;
+            beam_factor = factor;
+            // The gauge reads the elastic strain of the actual section: ε = M·c/(EI·factor).
+            c_over_ei = info.gauge_c_m / spec.ei_nm2 * 1e6;
+            fn_now_hz = beam.frequencies_hz().first().copied().unwrap_or(f64::NAN);
+        }
         let vehicle = Vehicle::new(&pv.spec)
             .map_err(|source| SimulateError::Solver { vehicle: k, source })?;
         let x0 = -pv.approach_m;
@@ -479,6 +508,7 @@ fn run_inner(plan: &Plan, out: &Outputs, cleanup: &mut Cleanup) -> Result<Summar
             axle_spacings_m: pv.spec.axle_spacings_m.clone(),
             enter_time_ns: abs(g0 + e as u64),
             leave_time_ns: abs(g0 + l as u64),
+            bridge_fn_hz: fn_now_hz,
         };
         if !truth.daf.is_finite() {
             return Err(SimulateError::Solver {
@@ -558,6 +588,32 @@ fn run_inner(plan: &Plan, out: &Outputs, cleanup: &mut Cleanup) -> Result<Summar
             "crossing simulated"
         );
         truths.push(truth);
+        if let (Some(t), Some(p_ns), Some(ch), Some((w, ..))) = (
+            &plan.temperature,
+            temp_period_ns,
+            sinks.temperature,
+            &mut sinks.mcap,
+        ) {
+            let until = rates.step_ns(g0 + last_step).min(end_rel_ns);
+            let first = next_temp_j;
+            let mut values = Vec::new();
+            while next_temp_j * p_ns < until {
+                values.push(t.at((next_temp_j * p_ns) as f64 * 1e-9));
+                next_temp_j += 1;
+            }
+            if !values.is_empty() {
+                let t0_ns = start + first * p_ns;
+                w.write_json(
+                    ch,
+                    t0_ns,
+                    &SampleBatch {
+                        t0_ns,
+                        period_ns: p_ns,
+                        values,
+                    },
+                )?;
+            }
+        }
         g0 += last_step;
         state = Some(res.final_state);
     }

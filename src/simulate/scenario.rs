@@ -90,6 +90,156 @@ pub struct Scenario {
     /// Sample rates and batching.
     #[serde(default)]
     pub rates: RatesSection,
+    /// A change of the bridge's stiffness over the recording (default none).
+    pub stiffness_change: Option<StiffnessChange>,
+    /// Temperature-driven stiffness, and a temperature stream (default none).
+    pub temperature: Option<TemperatureSection>,
+}
+
+/// `stiffness_change = { kind = "step", at_s = 600, factor = 0.95 }` or
+/// `{ kind = "ramp", from_s = 0, to_s = 3600, factor = 0.95 }`: EI of the whole beam times
+/// `factor` after `at_s` (step) or linearly from 1 at `from_s` to `factor` at `to_s` (ramp),
+/// times from the recording start. The bridge is rebuilt per crossing, so within one crossing
+/// the stiffness is that at the crossing's start (its approach).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum StiffnessChange {
+    /// A sudden loss (or gain) at `at_s`.
+    Step {
+        /// When, s after the start.
+        at_s: f64,
+        /// EI multiplier after it, in (0, 2].
+        factor: f64,
+    },
+    /// A linear change from `from_s` to `to_s`.
+    Ramp {
+        /// Start, s after the start.
+        from_s: f64,
+        /// End, s after the start (> from_s).
+        to_s: f64,
+        /// EI multiplier at and after `to_s`, in (0, 2].
+        factor: f64,
+    },
+}
+
+impl StiffnessChange {
+    /// EI multiplier at `t_s` after the start.
+    pub fn factor_at(&self, t_s: f64) -> f64 {
+        match *self {
+            StiffnessChange::Step { at_s, factor } => {
+                if t_s >= at_s {
+                    factor
+                } else {
+                    1.0
+                }
+            }
+            StiffnessChange::Ramp {
+                from_s,
+                to_s,
+                factor,
+            } => {
+                let u = ((t_s - from_s) / (to_s - from_s)).clamp(0.0, 1.0);
+                1.0 + u * (factor - 1.0)
+            }
+        }
+    }
+
+    fn check(&self, p: &mut Problems) {
+        let (factor, times_ok) = match *self {
+            StiffnessChange::Step { at_s, factor } => (factor, at_s.is_finite() && at_s >= 0.0),
+            StiffnessChange::Ramp {
+                from_s,
+                to_s,
+                factor,
+            } => (
+                factor,
+                from_s.is_finite() && to_s.is_finite() && from_s >= 0.0 && to_s > from_s,
+            ),
+        };
+        if !(factor.is_finite() && factor > 0.0 && factor <= 2.0) {
+            p.add(
+                "stiffness_change.factor",
+                format!("must be in (0, 2], got {factor}"),
+            );
+        }
+        if !times_ok {
+            p.add(
+                "stiffness_change",
+                "times must be >= 0 s (and to_s > from_s for a ramp)",
+            );
+        }
+    }
+}
+
+/// Default temperature sample rate, Hz.
+pub const DEFAULT_TEMPERATURE_RATE_HZ: f64 = 1.0;
+
+/// `[temperature]`: a sinusoidal deck temperature
+/// `T(t) = mean_c + amplitude_c·sin(2π·t/period_s)`, written to `bridge/{id}/temperature`
+/// (°C sample batches), that scales EI by `1 + ei_per_degc·(T − reference_c)` (concrete
+/// stiffens in the cold: `ei_per_degc` ≈ −0.002 … −0.006 per °C, i.e. fn −0.1 … −0.3 %/°C).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TemperatureSection {
+    /// Mean temperature, °C.
+    pub mean_c: f64,
+    /// Amplitude, °C (≥ 0).
+    pub amplitude_c: f64,
+    /// Period, s (> 0).
+    pub period_s: f64,
+    /// Fractional EI change per °C.
+    pub ei_per_degc: f64,
+    /// Temperature at which EI is the bridge's, °C (default `mean_c`).
+    pub reference_c: Option<f64>,
+    /// Sample rate of the temperature stream, Hz (default 1; 1e9/rate whole ns).
+    pub rate_hz: Option<f64>,
+}
+
+impl TemperatureSection {
+    /// Temperature at `t_s` after the start, °C.
+    pub fn at(&self, t_s: f64) -> f64 {
+        self.mean_c + self.amplitude_c * (2.0 * std::f64::consts::PI * t_s / self.period_s).sin()
+    }
+
+    /// EI multiplier at `t_s`.
+    pub fn factor_at(&self, t_s: f64) -> f64 {
+        1.0 + self.ei_per_degc * (self.at(t_s) - self.reference_c.unwrap_or(self.mean_c))
+    }
+
+    fn check(&self, p: &mut Problems) {
+        let fin = |v: f64| v.is_finite();
+        if !(fin(self.mean_c) && fin(self.amplitude_c) && self.amplitude_c >= 0.0) {
+            p.add(
+                "temperature.amplitude_c",
+                "mean_c and amplitude_c must be finite, amplitude >= 0",
+            );
+        }
+        if !(fin(self.period_s) && self.period_s > 0.0) {
+            p.add(
+                "temperature.period_s",
+                format!("must be > 0, got {}", self.period_s),
+            );
+        }
+        let r = self.rate_hz.unwrap_or(DEFAULT_TEMPERATURE_RATE_HZ);
+        if !(fin(r) && r > 0.0 && r <= 1000.0 && ((1e9 / r) - (1e9 / r).round()).abs() < 1e-3) {
+            p.add(
+                "temperature.rate_hz",
+                format!("must be in (0, 1000] Hz with a whole-ns period, got {r}"),
+            );
+        }
+        let worst =
+            self.amplitude_c + (self.mean_c - self.reference_c.unwrap_or(self.mean_c)).abs();
+        let lo = 1.0 - self.ei_per_degc.abs() * worst;
+        if !(fin(self.ei_per_degc) && lo > 0.1) {
+            p.add(
+                "temperature.ei_per_degc",
+                format!(
+                    "{} gives an EI factor down to {lo} (must stay > 0.1)",
+                    self.ei_per_degc
+                ),
+            );
+        }
+    }
 }
 
 /// `[fleet]`: where the vehicles come from.
@@ -230,6 +380,20 @@ pub struct Plan {
     pub seed: u64,
     /// Time of the first sample, ns.
     pub start_time_ns: u64,
+    /// Stiffness change over the recording.
+    pub stiffness_change: Option<StiffnessChange>,
+    /// Temperature-driven stiffness and stream.
+    pub temperature: Option<TemperatureSection>,
+}
+
+impl Plan {
+    /// EI multiplier at `t_s` after the start (stiffness change × temperature).
+    pub fn stiffness_factor_at(&self, t_s: f64) -> f64 {
+        self.stiffness_change
+            .as_ref()
+            .map_or(1.0, |c| c.factor_at(t_s))
+            * self.temperature.as_ref().map_or(1.0, |c| c.factor_at(t_s))
+    }
 }
 
 /// Collects problems, each `key: why`; `.1` holds files that could not be read.
@@ -479,6 +643,13 @@ impl Scenario {
             p.add("vehicles", "must be at least 1".to_string());
         }
 
+        if let Some(c) = &self.stiffness_change {
+            c.check(&mut p);
+        }
+        if let Some(t) = &self.temperature {
+            t.check(&mut p);
+        }
+
         if !p.0.is_empty() {
             return Err(SimulateError::Invalid(p.0));
         }
@@ -531,6 +702,8 @@ impl Scenario {
             sensors,
             seed,
             start_time_ns,
+            stiffness_change: self.stiffness_change.clone(),
+            temperature: self.temperature.clone(),
         })
     }
 }
