@@ -46,7 +46,7 @@ fn run(path: &Path, cfg: AgentConfig) -> ReplayOutcome {
 }
 
 /// The truth of the vehicle whose tail `event_id` is.
-fn truth_of<'a>(o: &'a ReplayOutcome, event_id: u64) -> &'a Truth {
+fn truth_of(o: &ReplayOutcome, event_id: u64) -> &Truth {
     let e = o.events.iter().find(|e| e.event_id == event_id).unwrap();
     match_truth(&o.truth, e, 2_000_000_000).expect("event matches a vehicle")
 }

@@ -228,7 +228,7 @@ pub fn fit_free_decay(
     for zeta in [0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2] {
         let s = zeta * w0;
         if let Some((x, rss)) = linear_part(&y, dt, w0, s) {
-            if best.as_ref().is_none_or(|b| rss < b.2) {
+            if best.as_ref().map(|b| rss < b.2).unwrap_or(true) {
                 best = Some((s, x, rss));
             }
         }
@@ -783,9 +783,11 @@ impl ModalTracker {
                             record.fit = Some(f);
                             if f.cycles < c.min_cycles {
                                 Err(Rejection::TooShort)
-                            } else if !(f.snr_db >= c.min_snr_db) {
+                            } else if f.snr_db.is_nan() || f.snr_db < c.min_snr_db {
                                 Err(Rejection::LowSnr)
-                            } else if !(f.fn_std_hz <= c.max_fn_rel_std * f.fn_hz) {
+                            } else if !f.fn_std_hz.is_finite()
+                                || f.fn_std_hz > c.max_fn_rel_std * f.fn_hz
+                            {
                                 Err(Rejection::Uncertain)
                             } else if !(f.damping_ratio > 0.0
                                 && f.damping_ratio < c.max_damping_ratio)
