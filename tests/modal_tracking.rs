@@ -283,3 +283,68 @@ fn tracking_corrects_a_five_percent_wrong_configured_fn() {
     assert_eq!(sources[0], FnSource::Configured.as_str());
     assert_eq!(*sources.last().unwrap(), FnSource::Tracked.as_str());
 }
+
+#[test]
+fn temperature_compensation_keeps_a_temperature_swing_from_raising_drift_alerts() {
+    // Deck 15 ± 12 °C over a 1600 s cycle (the recording is the first 420 s of it), EI
+    // −0.6 %/°C: fn −0.3 %/°C, 3.5 % from start to end (band ±1.5 %). The simulator sets a
+    // crossing's stiffness at its start, so a faster cycle lags the temperature stream.
+    let f = forty(
+        "temperature",
+        "[temperature]\nmean_c = 15.0\namplitude_c = 12.0\nperiod_s = 1600.0\nei_per_degc = -0.006\n",
+    );
+    let mut uncompensated = modal_cfg(true);
+    uncompensated.modal.min_temperature_span_c = 1000.0;
+    let (o, alerts) = run_with_alerts(&f, uncompensated);
+    let swing: Vec<f64> = o.truth.iter().map(|t| t.bridge_fn_hz).collect();
+    let (lo, hi) = (
+        swing.iter().cloned().fold(f64::INFINITY, f64::min),
+        swing.iter().cloned().fold(0.0, f64::max),
+    );
+    let without = alerts
+        .iter()
+        .filter(|a| a.kind == AlertKind::FnDrift)
+        .count();
+    let (o, alerts) = run_with_alerts(&f, modal_cfg(true));
+    let (status, _) = o.modal.as_ref().unwrap();
+    let (k, t_ref) = status.temperature_compensation.expect("learned");
+    // The DLS fn of the events that used the tracked fn, against that crossing's truth: all
+    // of them, and those after the compensation was learned (from the 15th accepted tail;
+    // before it, the plain median of a trending fn lags by about half the window).
+    let (_, records) = o.modal.as_ref().unwrap();
+    let learned_after = records
+        .iter()
+        .filter(|r| r.rejected.is_none())
+        .nth(14)
+        .unwrap()
+        .event_id;
+    let err = |e: &&Event| {
+        let t = match_truth(&o.truth, e, 2_000_000_000).unwrap();
+        (e.fn_hz / t.bridge_fn_hz - 1.0).abs()
+    };
+    let tracked: Vec<&Event> = o
+        .events
+        .iter()
+        .filter(|e| e.fn_source == "tracked")
+        .collect();
+    let worst_all = tracked.iter().map(err).fold(0.0, f64::max);
+    let worst = tracked
+        .iter()
+        .filter(|e| e.event_id > learned_after)
+        .map(err)
+        .fold(0.0, f64::max);
+    eprintln!(
+        "temperature swing fn {lo:.3}–{hi:.3} Hz: {without} drift alert(s) without compensation, {} with \
+         (learned {:+.4} %/°C around {t_ref:.1} °C; truth −0.30 %/°C); DLS fn worst {:.2} % off the crossing's truth \
+         after the compensation is learned (event {learned_after}), {:.2} % over all tracked events",
+        alerts.len(),
+        100.0 * k,
+        100.0 * worst,
+        100.0 * worst_all
+    );
+    assert!(hi / lo - 1.0 > 0.03, "the swing is {lo}–{hi}");
+    assert!(without >= 1, "uncompensated, the swing is a drift");
+    assert!(alerts.is_empty(), "{alerts:?}");
+    assert!((k + 0.003).abs() < 0.0006, "k = {k}");
+    assert!(worst < 0.01, "{worst}");
+}

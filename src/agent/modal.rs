@@ -39,6 +39,16 @@
 //! low-pass) once `min_tails` are in, when `use_tracked_fn` is on; every event says which
 //! fn it used (`fn_source`: `configured` or `tracked`).
 //!
+//! # Temperature
+//! With a `bridge/{id}/temperature` stream (°C), each tail carries the latest temperature at
+//! its start. At the end of the baseline tails the fractional fn change per °C, `k`, is
+//! `fn_per_degc` if set, else the least-squares slope of fn on T over those tails divided by
+//! their mean fn (when they span at least `min_temperature_span_c`), with the reference
+//! `T_ref` their mean temperature. From then on every tail is brought to `T_ref`,
+//! `fn/(1 + k·(T − T_ref))`: the drift test compares the median of those with the baseline,
+//! and the DLS gets that median brought back to the latest temperature. Without a stream (or
+//! without enough temperature span) nothing is compensated.
+//!
 //! # Drift alerts
 //! The baseline is `baseline_fn_hz` if set, else the median of the first `baseline_tails`
 //! accepted tails (learned at commissioning, so a wrongly configured fn is not a "drift").
@@ -367,6 +377,11 @@ pub const DEFAULT_BASELINE_TAILS: usize = 15;
 pub const DEFAULT_DRIFT_BAND_FRACTION: f64 = 0.015;
 /// Default consecutive accepted tails outside (or back inside) the band to change state.
 pub const DEFAULT_DRIFT_DEBOUNCE: usize = 3;
+/// Default smallest temperature span of the baseline tails for fitting fn's temperature
+/// coefficient, °C.
+pub const DEFAULT_MIN_TEMPERATURE_SPAN_C: f64 = 2.0;
+/// Temperature samples kept (one hour at 1 Hz).
+const TEMPERATURES_KEPT: usize = 3600;
 /// Tail records kept for reports.
 pub const RECORDS_KEPT: usize = 4096;
 
@@ -409,6 +424,12 @@ pub struct ModalConfig {
     /// Consecutive accepted tails outside the band before the alert, and back inside
     /// before it can fire again (≥ 1).
     pub drift_debounce: usize,
+    /// Fractional fn change per °C of deck temperature (`bridge/{id}/temperature`), for the
+    /// temperature-compensated baseline. Unset: fitted by least squares over the baseline
+    /// tails, if they span at least `min_temperature_span_c`; else no compensation.
+    pub fn_per_degc: Option<f64>,
+    /// Smallest temperature span of the baseline tails to fit `fn_per_degc` from, °C (> 0).
+    pub min_temperature_span_c: f64,
 }
 
 impl Default for ModalConfig {
@@ -430,6 +451,8 @@ impl Default for ModalConfig {
             baseline_tails: DEFAULT_BASELINE_TAILS,
             drift_band_fraction: DEFAULT_DRIFT_BAND_FRACTION,
             drift_debounce: DEFAULT_DRIFT_DEBOUNCE,
+            fn_per_degc: None,
+            min_temperature_span_c: DEFAULT_MIN_TEMPERATURE_SPAN_C,
         }
     }
 }
@@ -498,6 +521,15 @@ impl ModalConfig {
             frac(self.drift_band_fraction),
             "in (0, 1)",
         );
+        if let Some(k) = self.fn_per_degc {
+            check("fn_per_degc", k, k.abs() < 0.1, "in (-0.1, 0.1)");
+        }
+        check(
+            "min_temperature_span_c",
+            self.min_temperature_span_c,
+            self.min_temperature_span_c > 0.0,
+            "> 0",
+        );
         check(
             "drift_debounce",
             self.drift_debounce as f64,
@@ -561,6 +593,11 @@ pub struct ModalStatus {
     pub drift_state: DriftState,
     /// Drift alerts raised.
     pub drift_alerts: u64,
+    /// Temperature compensation in force: fractional fn change per °C and the reference
+    /// temperature (°C) of the baseline; `None` without a temperature stream.
+    pub temperature_compensation: Option<(f64, f64)>,
+    /// Latest deck temperature, °C.
+    pub temperature_c: Option<f64>,
     /// The latest accepted fit.
     pub last_fit: Option<TailFit>,
 }
@@ -583,8 +620,15 @@ pub struct ModalTracker {
     pending: VecDeque<PendingTail>,
     was_open: bool,
     last_trigger_ns: Option<u64>,
-    accepted: VecDeque<(f64, f64)>,
-    learning: Vec<f64>,
+    /// (fn, ζ, temperature at the tail) of the window.
+    accepted: VecDeque<(f64, f64, Option<f64>)>,
+    /// (fn, temperature) of the baseline tails.
+    learning: Vec<(f64, Option<f64>)>,
+    temperatures: VecDeque<(u64, f64)>,
+    /// (fn per °C, reference °C).
+    compensation: Option<(f64, f64)>,
+    /// Median of the window at the reference temperature.
+    reference_median: Option<f64>,
     baseline_fn_hz: Option<f64>,
     drift: DriftState,
     streak: usize,
@@ -622,6 +666,9 @@ impl ModalTracker {
             last_trigger_ns: None,
             accepted: VecDeque::new(),
             learning: Vec::new(),
+            temperatures: VecDeque::new(),
+            compensation: None,
+            reference_median: None,
             baseline_fn_hz: cfg.baseline_fn_hz,
             drift: if cfg.baseline_fn_hz.is_some() {
                 DriftState::Normal
@@ -641,8 +688,92 @@ impl ModalTracker {
                 baseline_fn_hz: cfg.baseline_fn_hz,
                 drift_state: DriftState::Learning,
                 drift_alerts: 0,
+                temperature_compensation: None,
+                temperature_c: None,
                 last_fit: None,
             },
+        }
+    }
+
+    /// A deck temperature batch, °C. Non-finite values are ignored.
+    pub fn on_temperature(&mut self, b: &crate::signal::SampleBatch) {
+        if !self.cfg.enabled {
+            return;
+        }
+        for (i, &v) in b.values.iter().enumerate() {
+            let Some(t) = super::batch_time_ns(b, i) else {
+                continue;
+            };
+            if !v.is_finite() || self.temperatures.back().is_some_and(|&(t0, _)| t <= t0) {
+                continue;
+            }
+            if self.temperatures.len() == TEMPERATURES_KEPT {
+                self.temperatures.pop_front();
+            }
+            self.temperatures.push_back((t, v));
+            self.status.temperature_c = Some(v);
+        }
+    }
+
+    /// The latest temperature at or before `t_ns` (the newest one if all are later).
+    fn temperature_at(&self, t_ns: u64) -> Option<f64> {
+        let i = self.temperatures.partition_point(|&(t, _)| t <= t_ns);
+        match i {
+            0 => self.temperatures.front().map(|p| p.1),
+            _ => Some(self.temperatures[i - 1].1),
+        }
+    }
+
+    /// fn factor at temperature `t_c` relative to the baseline's reference temperature.
+    fn temperature_factor(&self, t_c: Option<f64>) -> f64 {
+        match (self.compensation, t_c) {
+            (Some((k, t_ref)), Some(t)) => 1.0 + k * (t - t_ref),
+            _ => 1.0,
+        }
+    }
+
+    /// End of the baseline tails: the temperature coefficient (configured, or fitted when
+    /// the tails span enough temperature), its reference, and the learned baseline.
+    fn learn_baseline(&mut self) {
+        let temps: Vec<f64> = self.learning.iter().filter_map(|p| p.1).collect();
+        if temps.len() == self.learning.len() && !temps.is_empty() {
+            let n = temps.len() as f64;
+            let t_mean = temps.iter().sum::<f64>() / n;
+            let f_mean = self.learning.iter().map(|p| p.0).sum::<f64>() / n;
+            let span = temps.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+                - temps.iter().cloned().fold(f64::INFINITY, f64::min);
+            let k = match self.cfg.fn_per_degc {
+                Some(k) => Some(k),
+                None if span >= self.cfg.min_temperature_span_c => {
+                    let (mut sxy, mut sxx) = (0.0, 0.0);
+                    for &(f, t) in &self.learning {
+                        let dt = t.unwrap_or(t_mean) - t_mean;
+                        sxy += (f - f_mean) * dt;
+                        sxx += dt * dt;
+                    }
+                    Some(sxy / sxx / f_mean)
+                }
+                None => None,
+            };
+            if let Some(k) = k {
+                self.compensation = Some((k, t_mean));
+                tracing::info!(
+                    fn_per_degc = k,
+                    reference_c = t_mean,
+                    "modal temperature compensation"
+                );
+            }
+        }
+        if self.baseline_fn_hz.is_none() {
+            let mut v: Vec<f64> = self
+                .learning
+                .iter()
+                .map(|p| p.0 / self.temperature_factor(p.1))
+                .collect();
+            let b = median(&mut v);
+            self.baseline_fn_hz = Some(b);
+            self.drift = DriftState::Normal;
+            tracing::info!(baseline_fn_hz = b, "modal baseline learned");
         }
     }
 
@@ -651,7 +782,9 @@ impl ModalTracker {
         self.cfg.enabled
     }
 
-    /// The fn for the next event's DLS, and where it comes from.
+    /// The fn for the next event's DLS, and where it comes from. With temperature
+    /// compensation it is the median of the compensated tails brought to the latest
+    /// temperature.
     pub fn fn_for_event(&self) -> (f64, FnSource) {
         match self.status.tracked_fn_hz {
             Some(f)
@@ -659,6 +792,15 @@ impl ModalTracker {
                     && self.cfg.use_tracked_fn
                     && self.accepted.len() >= self.cfg.min_tails =>
             {
+                let now = self
+                    .temperatures
+                    .back()
+                    .map(|p| p.1)
+                    .or_else(|| self.accepted.back().and_then(|a| a.2));
+                let f = match self.reference_median {
+                    Some(m) if self.compensation.is_some() => m * self.temperature_factor(now),
+                    _ => f,
+                };
                 (f, FnSource::Tracked)
             }
             _ => (self.configured_fn_hz, FnSource::Configured),
@@ -808,7 +950,8 @@ impl ModalTracker {
             Ok(f) => {
                 self.status.tails_accepted += 1;
                 self.status.last_fit = Some(f);
-                self.accept(f, event_id, end_ns);
+                let t_c = self.temperature_at(start_ns);
+                self.accept(f, t_c, event_id, end_ns);
             }
             Err(r) => {
                 record.rejected = Some(r);
@@ -822,37 +965,43 @@ impl ModalTracker {
         self.records.push_back(record);
     }
 
-    fn accept(&mut self, f: TailFit, event_id: u64, time_ns: u64) {
+    fn accept(&mut self, f: TailFit, temp_c: Option<f64>, event_id: u64, time_ns: u64) {
         let c = self.cfg.clone();
         if self.accepted.len() == c.window {
             self.accepted.pop_front();
         }
-        self.accepted.push_back((f.fn_hz, f.damping_ratio));
-        let mut fns: Vec<f64> = self.accepted.iter().map(|a| a.0).collect();
+        self.accepted.push_back((f.fn_hz, f.damping_ratio, temp_c));
+        if self.learning.len() < c.baseline_tails {
+            self.learning.push((f.fn_hz, temp_c));
+            if self.learning.len() == c.baseline_tails {
+                self.learn_baseline();
+            }
+        }
+        // fn brought to the baseline's reference temperature (no-op without compensation).
+        let mut fns: Vec<f64> = self
+            .accepted
+            .iter()
+            .map(|a| a.0 / self.temperature_factor(a.2))
+            .collect();
         let mut zs: Vec<f64> = self.accepted.iter().map(|a| a.1).collect();
         let med = median(&mut fns);
         let mut dev: Vec<f64> = fns.iter().map(|v| (v - med).abs()).collect();
         let mad = median(&mut dev);
         let n = fns.len() as f64;
-        self.status.tracked_fn_hz = Some(med);
-        self.status.tracked_fn_std_hz = Some(1.2533 * 1.4826 * mad / n.sqrt());
+        let now = self.temperature_factor(temp_c);
+        self.reference_median = Some(med);
+        self.status.tracked_fn_hz = Some(med * now);
+        self.status.tracked_fn_std_hz = Some(1.2533 * 1.4826 * mad / n.sqrt() * now);
         self.status.tracked_damping_ratio = Some(median(&mut zs));
+        self.status.temperature_compensation = self.compensation;
         tracing::debug!(
             event_id,
             fn_hz = f.fn_hz,
             damping = f.damping_ratio,
-            tracked_fn_hz = med,
+            tracked_fn_hz = med * now,
             "modal tail accepted"
         );
-
         let Some(base) = self.baseline_fn_hz else {
-            self.learning.push(f.fn_hz);
-            if self.learning.len() >= c.baseline_tails {
-                let b = median(&mut self.learning.clone());
-                self.baseline_fn_hz = Some(b);
-                self.drift = DriftState::Normal;
-                tracing::info!(baseline_fn_hz = b, "modal baseline learned");
-            }
             return;
         };
         if self.accepted.len() < c.min_tails {
@@ -1074,7 +1223,7 @@ mod tests {
             let base = if k < 40 { 3.30 } else { 3.30 * 0.975 };
             let jitter = if k % 2 == 0 { 1.003 } else { 0.997 };
             let v = if k == 20 { 4.0 } else { base * jitter };
-            t.accept(fit(v), k, k);
+            t.accept(fit(v), None, k, k);
             if !t.take_alerts().is_empty() {
                 alerts_at.push(k);
             }
@@ -1095,7 +1244,12 @@ mod tests {
         // Without a step, no alert at all.
         let mut t = tracker(cfg.clone());
         for k in 0..80u64 {
-            t.accept(fit(3.30 * if k % 2 == 0 { 1.004 } else { 0.996 }), k, k);
+            t.accept(
+                fit(3.30 * if k % 2 == 0 { 1.004 } else { 0.996 }),
+                None,
+                k,
+                k,
+            );
         }
         assert!(t.take_alerts().is_empty());
         assert_eq!(t.status().drift_state, DriftState::Normal);
@@ -1105,8 +1259,55 @@ mod tests {
             ..cfg
         });
         for k in 0..10 {
-            t.accept(fit(3.30), k, k);
+            t.accept(fit(3.30), None, k, k);
         }
         assert_eq!(t.fn_for_event(), (3.39, FnSource::Configured));
+    }
+
+    #[test]
+    fn temperature_compensation_is_learned_and_keeps_the_drift_quiet() {
+        // fn −0.3 %/°C around 15 °C, the deck cycling 15 ± 8 °C over 40 tails: ±2.4 %.
+        let temp = |k: u64| 15.0 + 8.0 * (2.0 * PI * k as f64 / 40.0).sin();
+        let fn_at = |k: u64| 3.30 * (1.0 - 0.003 * (temp(k) - 15.0));
+        let run = |cfg: ModalConfig| {
+            let mut t = tracker(cfg);
+            let mut alerts = 0;
+            for k in 0..120u64 {
+                t.accept(fit(fn_at(k)), Some(temp(k)), k, k);
+                alerts += t.take_alerts().len();
+            }
+            (t, alerts)
+        };
+        let on = ModalConfig {
+            enabled: true,
+            ..Default::default()
+        };
+        // Not compensated (the baseline tails must span 100 °C to fit the coefficient).
+        let (_, alerts) = run(ModalConfig {
+            min_temperature_span_c: 100.0,
+            ..on.clone()
+        });
+        assert!(alerts >= 1, "the temperature swing alone crosses the band");
+        let (t, alerts) = run(on.clone());
+        assert_eq!(alerts, 0);
+        let (k, t_ref) = t.status().temperature_compensation.unwrap();
+        assert!((k + 0.003).abs() < 2e-4, "{k}");
+        // The baseline is fn at the reference temperature (the baseline tails' mean).
+        let want = 3.30 * (1.0 - 0.003 * (t_ref - 15.0));
+        assert!((t.status().baseline_fn_hz.unwrap() / want - 1.0).abs() < 1e-3);
+        // The DLS fn follows the temperature: at the last tail's temperature.
+        let (f, _) = t.fn_for_event();
+        assert!(
+            (f / fn_at(119) - 1.0).abs() < 0.002,
+            "{f} vs {}",
+            fn_at(119)
+        );
+        assert!(t_ref > 5.0 && t_ref < 25.0);
+        // A configured coefficient is used as given.
+        let (t, _) = run(ModalConfig {
+            fn_per_degc: Some(-0.002),
+            ..on
+        });
+        assert_eq!(t.status().temperature_compensation.unwrap().0, -0.002);
     }
 }

@@ -272,6 +272,12 @@ impl Pipeline {
         }
     }
 
+    /// A deck temperature batch (°C, `bridge/{id}/temperature`), for the modal tracker's
+    /// temperature-compensated baseline (see [`super::modal`]).
+    pub fn push_temperature(&mut self, batch: &SampleBatch) {
+        self.modal.on_temperature(batch);
+    }
+
     /// End of stream: closes an open event (flag `truncated`) and emits every waiting
     /// event, with the acceleration there is.
     pub fn finish(&mut self) -> Vec<Event> {

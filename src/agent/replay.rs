@@ -11,7 +11,9 @@ use super::config::{AgentConfig, ConfigError};
 use super::modal::{ModalStatus, TailRecord};
 use super::pipeline::{daf_alert, Counters, Pipeline, PipelineError};
 use super::sink::{Sink, SinkError};
-use crate::recording::{wav::WavReader, Payload, ReaderOptions, RecordingError, RecordingReader};
+use crate::recording::{
+    wav::WavReader, Payload, ReaderOptions, RecordingError, RecordingReader, TopicKind,
+};
 use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, Truth};
 use std::path::{Path, PathBuf};
 
@@ -74,6 +76,7 @@ enum Source {
 enum Item {
     Batch(Channel, SampleBatch),
     Truth(Truth),
+    Temperature(SampleBatch),
     Skip,
 }
 
@@ -126,6 +129,11 @@ impl Source {
                 res.map(|it| match it.payload {
                     Payload::Batch(c, b) => Item::Batch(c, b),
                     Payload::Truth(t) => Item::Truth(t),
+                    Payload::Json(v)
+                        if matches!(TopicKind::of(&it.topic), TopicKind::Temperature { .. }) =>
+                    {
+                        serde_json::from_value(v).map_or(Item::Skip, Item::Temperature)
+                    }
                     Payload::Json(_) => Item::Skip,
                 })
             }),
@@ -305,6 +313,7 @@ pub fn replay(
                     }
                     out.truth.push(t)
                 }
+                Ok(Item::Temperature(b)) => pipeline.push_temperature(&b),
                 Ok(Item::Skip) => {}
                 Err(e) => {
                     let fatal = is_fatal(&e);

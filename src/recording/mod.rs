@@ -91,6 +91,11 @@ pub enum TopicKind {
         /// Which sensor.
         channel: Channel,
     },
+    /// `bridge/{id}/temperature` (sample batches, °C).
+    Temperature {
+        /// Bridge id from the topic.
+        bridge: String,
+    },
     /// `sim/{id}/truth/crossings`.
     Truth {
         /// Bridge id from the topic.
@@ -113,6 +118,9 @@ impl TopicKind {
             ["bridge", id, "midspan", "accel"] if !id.is_empty() => TopicKind::Samples {
                 bridge: (*id).to_string(),
                 channel: Channel::Accel,
+            },
+            ["bridge", id, "temperature"] if !id.is_empty() => TopicKind::Temperature {
+                bridge: (*id).to_string(),
             },
             ["sim", id, "truth", "crossings"] if !id.is_empty() => TopicKind::Truth {
                 bridge: (*id).to_string(),
@@ -344,6 +352,12 @@ mod tests {
         assert_eq!(
             TopicKind::of("/sim/b1/truth/crossings"),
             TopicKind::Truth {
+                bridge: "b1".into()
+            }
+        );
+        assert_eq!(
+            TopicKind::of("/bridge/b1/temperature"),
+            TopicKind::Temperature {
                 bridge: "b1".into()
             }
         );

@@ -53,7 +53,8 @@ pub enum Payload {
     Batch(Channel, SampleBatch),
     /// A truth record on `sim/{id}/truth/crossings`.
     Truth(Truth),
-    /// Any other JSON message (events, alerts, truth time series, ...).
+    /// Any other JSON message (events, alerts, truth time series, ...; also the sample
+    /// batches of `bridge/{id}/temperature`, checked, whatever `decode_other` says).
     Json(serde_json::Value),
 }
 
@@ -437,19 +438,26 @@ impl State {
             expected,
             reason,
         };
-        let payload = match &ch.kind {
-            TopicKind::Samples { channel, .. } => {
-                const EXPECTED: &str = "a sample batch {t0_ns, period_ns, values}";
-                let batch: SampleBatch = serde_json::from_slice(data)
-                    .map_err(|e| payload_err(EXPECTED, e.to_string()))?;
-                if batch.values.is_empty() {
-                    return Err(payload_err(EXPECTED, "`values` is empty".into()));
-                }
-                if batch.period_ns == 0 {
-                    return Err(payload_err(EXPECTED, "`period_ns` is 0".into()));
-                }
-                Payload::Batch(*channel, batch)
+        let sample_batch = || -> Result<SampleBatch, RecordingError> {
+            const EXPECTED: &str = "a sample batch {t0_ns, period_ns, values}";
+            let batch: SampleBatch =
+                serde_json::from_slice(data).map_err(|e| payload_err(EXPECTED, e.to_string()))?;
+            if batch.values.is_empty() {
+                return Err(payload_err(EXPECTED, "`values` is empty".into()));
             }
+            if batch.period_ns == 0 {
+                return Err(payload_err(EXPECTED, "`period_ns` is 0".into()));
+            }
+            Ok(batch)
+        };
+        let payload = match &ch.kind {
+            TopicKind::Samples { channel, .. } => Payload::Batch(*channel, sample_batch()?),
+            // Checked as a sample batch, handed on as JSON (decoded even without
+            // `decode_other`: the agent's modal tracker reads it).
+            TopicKind::Temperature { .. } => Payload::Json(
+                serde_json::to_value(sample_batch()?)
+                    .map_err(|e| payload_err("JSON", e.to_string()))?,
+            ),
             TopicKind::Truth { .. } => Payload::Truth(
                 serde_json::from_slice(data)
                     .map_err(|e| payload_err("a truth record", e.to_string()))?,
