@@ -955,3 +955,55 @@ fn draw_fleet(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn resolve(text: &str) -> Result<Plan, SimulateError> {
+        Scenario::from_toml(text, Path::new("t.toml"))?.resolve(&Overrides::default(), None)
+    }
+
+    #[test]
+    fn stiffness_change_and_temperature_resolve_and_combine() {
+        let plan = resolve(
+            "[stiffness_change]\nkind = \"ramp\"\nfrom_s = 100.0\nto_s = 200.0\nfactor = 0.9\n\
+             [temperature]\nmean_c = 10.0\namplitude_c = 5.0\nperiod_s = 400.0\nei_per_degc = -0.004\n",
+        )
+        .unwrap();
+        // t = 150 s: ramp half way (0.95); T = 10 + 5·sin(2π·150/400) = 13.5355 °C.
+        let t = 10.0 + 5.0 * (2.0 * std::f64::consts::PI * 150.0 / 400.0).sin();
+        let want = 0.95 * (1.0 - 0.004 * (t - 10.0));
+        assert!((plan.stiffness_factor_at(150.0) - want).abs() < 1e-12);
+        assert_eq!(plan.stiffness_change.as_ref().unwrap().factor_at(50.0), 1.0);
+        assert_eq!(
+            plan.stiffness_change.as_ref().unwrap().factor_at(500.0),
+            0.9
+        );
+        let step = StiffnessChange::Step {
+            at_s: 10.0,
+            factor: 0.95,
+        };
+        assert_eq!((step.factor_at(9.999), step.factor_at(10.0)), (1.0, 0.95));
+    }
+
+    #[test]
+    fn bad_stiffness_change_and_temperature_name_their_keys() {
+        let Err(SimulateError::Invalid(problems)) = resolve(
+            "[stiffness_change]\nkind = \"ramp\"\nfrom_s = 100.0\nto_s = 50.0\nfactor = 0.0\n\
+             [temperature]\nmean_c = 10.0\namplitude_c = 5.0\nperiod_s = 0.0\nei_per_degc = -0.5\nrate_hz = 3.0\n",
+        ) else {
+            panic!("accepted")
+        };
+        let text = problems.join("\n");
+        for key in [
+            "stiffness_change.factor",
+            "stiffness_change:",
+            "temperature.period_s",
+            "temperature.rate_hz",
+            "temperature.ei_per_degc",
+        ] {
+            assert!(text.contains(key), "{key} not in:\n{text}");
+        }
+    }
+}
