@@ -22,6 +22,11 @@
 //! `Runtime::block_on` on the CLI's own thread, not a runtime worker, so a slow disk never
 //! stalls Zenoh.
 //!
+//! `bridge/{id}/temperature` (°C sample batches) is subscribed too, into a small queue of
+//! its own, for the temperature-compensated fn baseline of [`super::modal`] (ignored unless
+//! `[modal] enabled`); drift alerts go out on the alerts key and the status has a `modal`
+//! object.
+//!
 //! Shutdown (the mini-redis shape): [`run`] takes the shutdown signal as a future (the CLI
 //! passes SIGINT/SIGTERM through a `watch` channel). When it resolves, the subscribers are
 //! undeclared (dropping them drops the callbacks and with them every [`Intake`] sender), the
@@ -802,6 +807,26 @@ pub async fn run(
             .map_err(zerr(format!("subscribe to {key}")))?;
         subscribers.push(sub);
     }
+    // Deck temperature (°C sample batches) for the modal tracker's compensated baseline: a
+    // small queue of its own; undecodable payloads and a full queue are dropped (debug log),
+    // the strain and acceleration health counters are not about this optional stream.
+    let (temp_tx, mut temp_rx) = tokio::sync::mpsc::channel::<SampleBatch>(64);
+    let temp_key = keys::temperature(&id);
+    let temp_sub = session
+        .declare_subscriber(temp_key.as_str())
+        .callback(move |sample| {
+            match serde_json::from_slice::<SampleBatch>(&sample.payload().to_bytes()) {
+                Ok(b) => {
+                    if temp_tx.try_send(b).is_err() {
+                        tracing::debug!("temperature batch dropped: queue full");
+                    }
+                }
+                Err(e) => tracing::debug!(error = %e, "temperature payload not decoded"),
+            }
+        })
+        .await
+        .map_err(zerr(format!("subscribe to {temp_key}")))?;
+    let mut temps_open = true;
     // The callbacks now hold the only senders.
     let intake_stats = intake.stats_handle();
     drop(intake);
@@ -844,8 +869,15 @@ pub async fn run(
                     queries_open = false;
                 }
             },
+            t = temp_rx.recv(), if temps_open => match t {
+                Some(b) => agent.pipeline.push_temperature(&b),
+                None => temps_open = false,
+            },
             _ = tick.tick() => agent.check_faults().await,
         }
+    }
+    if let Err(e) = temp_sub.undeclare().await {
+        tracing::warn!(error = %e, "undeclare temperature subscriber");
     }
 
     tracing::info!("shutting down: undeclaring subscribers, draining the queue");
