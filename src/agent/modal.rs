@@ -883,11 +883,12 @@ impl ModalTracker {
                 end = end.min(t.saturating_sub(s_to_ns(self.cfg.guard_s)));
             }
             let waited = last_strain_ns.is_some_and(|t| t >= end.saturating_add(wait_ns));
-            if !(end_of_stream
-                || waited
-                || accel.covers(end)
-                || p.next_trigger_ns.is_some() && accel.covers(end))
-            {
+            // Without a next trigger yet, wait until the strain is `guard_s` past the end, so
+            // that a vehicle arriving just after it still cuts the tail.
+            let guard_seen = p.next_trigger_ns.is_some()
+                || last_strain_ns
+                    .is_some_and(|t| t >= end.saturating_add(s_to_ns(self.cfg.guard_s)));
+            if !(end_of_stream || waited || accel.covers(end) && guard_seen) {
                 break;
             }
             self.pending.pop_front();
