@@ -1311,4 +1311,32 @@ mod tests {
         });
         assert_eq!(t.status().temperature_compensation.unwrap().0, -0.002);
     }
+
+    #[test]
+    fn modal_section_is_checked_with_the_agent_config_and_old_events_read_as_configured() {
+        use crate::agent::config::AgentConfig;
+        let cfg =
+            AgentConfig::from_toml_str("[modal]\nenabled = true\nwindow = 0\nmin_tails = 0\n")
+                .unwrap();
+        let errs: Vec<String> = cfg
+            .validate()
+            .unwrap_err()
+            .iter()
+            .map(|e| e.to_string())
+            .collect();
+        assert_eq!(
+            errs,
+            [
+                "modal.window must be >= 1, got 0",
+                "modal.min_tails must be in 1..=modal.window = 0, got 0"
+            ]
+        );
+        assert!(AgentConfig::from_toml_str("[modal]\nenabeld = true\n").is_err());
+        let old = r#"{"bridge":"b1","event_id":1,"start_time_ns":0,"end_time_ns":0,
+            "peak_time_ns":0,"strain_peak_ue":1.0,"baseline_ue":0.0,"accel_at_peak_mps2":null,
+            "total_moment_nm":1.0,"dynamic_moment_nm":null,"static_moment_nm":null,"daf":null,
+            "daf_strain_only":null,"fn_hz":3.0,"estimator":"dls","flags":[]}"#;
+        let e: crate::signal::Event = serde_json::from_str(old).unwrap();
+        assert_eq!(e.fn_source, FnSource::Configured.as_str());
+    }
 }
