@@ -3,6 +3,7 @@
 mod agent_accuracy;
 mod live;
 mod modal_estimator;
+mod modal_tracking;
 mod replay_bad_input;
 mod report;
 mod simulate;

@@ -39,6 +39,8 @@ pub struct AgentConfig {
     pub journal: crate::agent::journal::JournalConfig,
     /// Signatures per vehicle class, chosen by `bridge/{id}/vehicles` (`agent::vehicles`).
     pub vehicles: super::vehicles::VehiclesConfig,
+    /// fn and damping from each vehicle's free-vibration tail, tracked fn, drift alerts.
+    pub modal: super::modal::ModalConfig,
 }
 
 /// Values that replace the recording's `bridge` metadata when set.
@@ -782,6 +784,8 @@ impl AgentConfig {
         c.0.extend(self.health.validate());
 
         c.0.extend(self.vehicles.validate());
+        c.0.extend(self.modal.validate());
+
         if c.0.is_empty() {
             Ok(())
         } else {

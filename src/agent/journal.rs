@@ -372,6 +372,7 @@ mod tests {
             fn_hz: 3.4,
             estimator: "dls".into(),
             class: None,
+            fn_source: "configured".into(),
             flags: vec![],
         }
     }

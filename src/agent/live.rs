@@ -27,6 +27,11 @@
 //! `Runtime::block_on` on the CLI's own thread, not a runtime worker, so a slow disk never
 //! stalls Zenoh.
 //!
+//! `bridge/{id}/temperature` (°C sample batches) is subscribed too, into a small queue of
+//! its own, for the temperature-compensated fn baseline of [`super::modal`] (ignored unless
+//! `[modal] enabled`); drift alerts go out on the alerts key and the status has a `modal`
+//! object.
+//!
 //! Shutdown (the mini-redis shape): [`run`] takes the shutdown signal as a future (the CLI
 //! passes SIGINT/SIGTERM through a `watch` channel). When it resolves, the subscribers are
 //! undeclared (dropping them drops the callbacks and with them every [`Intake`] sender), the
@@ -511,6 +516,8 @@ pub struct Status {
     pub alert_threshold_daf: f64,
     /// Records received on `bridge/{id}/vehicles` (per-class signatures, `agent::vehicles`).
     pub vehicle_records: IntakeCounts,
+    /// Modal tracking (tracked fn, damping, drift state), when `[modal] enabled`.
+    pub modal: Option<super::modal::ModalStatus>,
 }
 
 /// The journal in the status reply.
@@ -636,9 +643,12 @@ impl Agent<'_> {
         self.health_alerts().await;
     }
 
-    /// Publishes the stream-health alerts raised since the last call.
+    /// Publishes the stream-health and modal (fn drift) alerts raised since the last call.
     async fn health_alerts(&mut self) {
         for a in self.pipeline.take_health_alerts() {
+            self.alert(a).await;
+        }
+        for a in self.pipeline.take_modal_alerts() {
             self.alert(a).await;
         }
     }
@@ -909,6 +919,11 @@ impl Agent<'_> {
             events_subscribed: self.matching,
             alert_threshold_daf: self.pipeline.alert_threshold_daf(),
             vehicle_records: self.vehicle_intake.counts(),
+            modal: self
+                .pipeline
+                .modal()
+                .enabled()
+                .then(|| self.pipeline.modal().status()),
         }
     }
 
@@ -1016,6 +1031,26 @@ pub async fn run(
         subscribers.push(sub);
     }
     let mut vehicles_open = true;
+    // Deck temperature (°C sample batches) for the modal tracker's compensated baseline: a
+    // small queue of its own; undecodable payloads and a full queue are dropped (debug log),
+    // the strain and acceleration health counters are not about this optional stream.
+    let (temp_tx, mut temp_rx) = tokio::sync::mpsc::channel::<SampleBatch>(64);
+    let temp_key = keys::temperature(&id);
+    let temp_sub = session
+        .declare_subscriber(temp_key.as_str())
+        .callback(move |sample| {
+            match serde_json::from_slice::<SampleBatch>(&sample.payload().to_bytes()) {
+                Ok(b) => {
+                    if temp_tx.try_send(b).is_err() {
+                        tracing::debug!("temperature batch dropped: queue full");
+                    }
+                }
+                Err(e) => tracing::debug!(error = %e, "temperature payload not decoded"),
+            }
+        })
+        .await
+        .map_err(zerr(format!("subscribe to {temp_key}")))?;
+    let mut temps_open = true;
     // The callbacks now hold the only senders.
     let intake_stats = intake.stats_handle();
     drop(intake);
@@ -1079,6 +1114,10 @@ pub async fn run(
                     queries_open = false;
                 }
             },
+            t = temp_rx.recv(), if temps_open => match t {
+                Some(b) => agent.pipeline.push_temperature(&b),
+                None => temps_open = false,
+            },
             m = matching_events.recv_async() => match m {
                 Ok(m) => {
                     let was = std::mem::replace(&mut agent.matching, m.matching());
@@ -1096,6 +1135,9 @@ pub async fn run(
                 agent.health_alerts().await;
             }
         }
+    }
+    if let Err(e) = temp_sub.undeclare().await {
+        tracing::warn!(error = %e, "undeclare temperature subscriber");
     }
 
     tracing::info!("shutting down: undeclaring subscribers, draining the queue");
@@ -1117,6 +1159,9 @@ pub async fn run(
     }
     for e in agent.pipeline.finish() {
         agent.publish(e, None).await;
+    }
+    for a in agent.pipeline.take_modal_alerts() {
+        agent.alert(a).await;
     }
     agent.check_faults().await;
     while let Ok(Some(q)) = status_q.try_recv() {

@@ -16,6 +16,7 @@
 //! - [`estimate`]: Eq. 8.6/8.4/8.7 and the strain-only (B-WIM style) second estimate.
 //! - [`health`]: stream-health conditions (silent, stuck, saturated, drifting, clocks), debounced.
 //! - [`journal`]: the live agent's event journal (fsync before publish, republish, unique ids).
+//! - [`modal`]: fn and damping from each free-vibration tail, tracked fn, drift alerts.
 //! - [`pipeline`]: batches in, [`crate::signal::Event`]s out, with counters.
 //! - [`replay`]: recordings through the pipeline; [`live`]: Zenoh through the pipeline.
 //! - [`sink`]: table, JSON lines, results MCAP.
@@ -29,6 +30,7 @@ pub mod filter;
 pub mod health;
 pub mod journal;
 pub mod live;
+pub mod modal;
 pub mod pipeline;
 pub mod replay;
 pub mod sink;

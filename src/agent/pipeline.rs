@@ -20,6 +20,7 @@ use super::config::{AgentConfig, ConfigError};
 use super::detect::{DetectError, DetectedEvent, Detector};
 use super::estimate::Estimator;
 use super::health::{ActiveCondition, HealthMonitor};
+use super::modal::ModalTracker;
 use super::vehicles::ClassSignatures;
 use super::{s_to_ns, Flag};
 use crate::signal::{Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, VehicleRecord};
@@ -135,6 +136,7 @@ pub struct Pipeline {
     counters: Counters,
     recent: VecDeque<PipelineError>,
     health: HealthMonitor,
+    modal: ModalTracker,
 }
 
 impl Pipeline {
@@ -174,6 +176,12 @@ impl Pipeline {
                 cfg.detector.saturation_limit_ue,
                 cfg.align.accel_clock_offset_ns,
             ),
+            modal: ModalTracker::new(
+                &cfg.modal,
+                &bridge.id,
+                bridge.fn_hz,
+                cfg.detector.post_trigger_s,
+            ),
             bridge,
         })
     }
@@ -202,6 +210,16 @@ impl Pipeline {
     /// The most recent rejections (at most [`RECENT_REJECTIONS`]), oldest first.
     pub fn recent_rejections(&self) -> impl Iterator<Item = &PipelineError> {
         self.recent.iter()
+    }
+
+    /// The modal tracker (tails, tracked fn, drift).
+    pub fn modal(&self) -> &ModalTracker {
+        &self.modal
+    }
+
+    /// Drift alerts raised since the last call (see [`super::modal`]).
+    pub fn take_modal_alerts(&mut self) -> Vec<Alert> {
+        self.modal.take_alerts()
     }
 
     /// Events detected but waiting for acceleration.
@@ -275,6 +293,8 @@ impl Pipeline {
                     });
                 }
                 self.counters.strain_clock_resyncs = self.detector.clock_resyncs();
+                self.modal
+                    .on_strain(self.detector.is_open(), self.detector.last_time_ns());
                 self.queue(events);
             }
             Channel::Accel => {
@@ -295,6 +315,7 @@ impl Pipeline {
                 self.counters.accel_clock_resyncs = self.accel.clock_resyncs();
             }
         }
+        self.poll_modal(false);
         self.drain(false)
     }
 
@@ -304,12 +325,28 @@ impl Pipeline {
         self.signatures.push(rec);
     }
 
+    fn poll_modal(&mut self, end_of_stream: bool) {
+        if self.modal.enabled() {
+            let last = self.detector.last_time_ns();
+            self.modal
+                .poll(&self.accel, last, self.accel_wait_ns, end_of_stream);
+        }
+    }
+
+    /// A deck temperature batch (°C, `bridge/{id}/temperature`), for the modal tracker's
+    /// temperature-compensated baseline (see [`super::modal`]).
+    pub fn push_temperature(&mut self, batch: &SampleBatch) {
+        self.modal.on_temperature(batch);
+    }
+
     /// End of stream: closes an open event (flag `truncated`) and emits every waiting
     /// event, with the acceleration there is.
     pub fn finish(&mut self) -> Vec<Event> {
         let last = self.detector.finish();
         self.queue(last.into_iter().collect());
-        self.drain(true)
+        let out = self.drain(true);
+        self.poll_modal(true);
+        out
     }
 
     fn record(&mut self, e: PipelineError) {
@@ -351,6 +388,8 @@ impl Pipeline {
     }
 
     fn emit(&mut self, ev: DetectedEvent, accel: Option<f64>) -> Event {
+        let (fn_hz, fn_source) = self.modal.fn_for_event();
+        self.estimator.set_fn_hz(fn_hz);
         let (est, class) = self.signatures.estimate(&self.estimator, &ev, accel);
         let mut flags: Vec<Flag> = ev.flags.iter().chain(&est.flags).copied().collect();
         if est.daf.is_some_and(|d| d > self.alert_threshold_daf) {
@@ -365,6 +404,7 @@ impl Pipeline {
         self.counters.events_emitted += 1;
         let event_id = self.next_event_id;
         self.next_event_id = self.next_event_id.saturating_add(1);
+        self.modal.on_event(&ev, event_id, self.detector.is_open());
         Event {
             bridge: self.bridge.id.clone(),
             event_id,
@@ -380,6 +420,7 @@ impl Pipeline {
             daf: est.daf,
             daf_strain_only: est.daf_strain_only,
             fn_hz: self.estimator.fn_hz(),
+            fn_source: fn_source.as_str().into(),
             estimator: self.estimator.kind().as_str().into(),
             flags: flags.iter().map(|f| f.as_str().to_string()).collect(),
             class,

@@ -8,9 +8,12 @@
 //! rejected samples, and a stream that delivered no sample at all, are faults naming the file.
 
 use super::config::{AgentConfig, ConfigError};
+use super::modal::{ModalStatus, TailRecord};
 use super::pipeline::{daf_alert, Counters, Pipeline, PipelineError};
 use super::sink::{Sink, SinkError};
-use crate::recording::{wav::WavReader, Payload, ReaderOptions, RecordingError, RecordingReader};
+use crate::recording::{
+    wav::WavReader, Payload, ReaderOptions, RecordingError, RecordingReader, TopicKind,
+};
 use crate::signal::{
     keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, Truth, VehicleRecord,
 };
@@ -58,6 +61,8 @@ pub struct ReplayOutcome {
     pub faults: Vec<String>,
     /// The bridge the results were computed for.
     pub bridge: Option<BridgeInfo>,
+    /// Modal tracking at the end (`[modal] enabled`), and what happened to each tail.
+    pub modal: Option<(ModalStatus, Vec<TailRecord>)>,
 }
 
 enum Source {
@@ -75,6 +80,7 @@ enum Item {
     Batch(Channel, SampleBatch, Option<u64>),
     Truth(Truth),
     Vehicle(VehicleRecord),
+    Temperature(SampleBatch),
     Skip,
 }
 
@@ -128,6 +134,11 @@ impl Source {
                     Payload::Batch(c, b) => Item::Batch(c, b, Some(it.log_time_ns)),
                     Payload::Truth(t) => Item::Truth(t),
                     Payload::Vehicle(v) => Item::Vehicle(v),
+                    Payload::Json(v)
+                        if matches!(TopicKind::of(&it.topic), TopicKind::Temperature { .. }) =>
+                    {
+                        serde_json::from_value(v).map_or(Item::Skip, Item::Temperature)
+                    }
                     Payload::Json(_) => Item::Skip,
                 })
             }),
@@ -300,7 +311,11 @@ pub fn replay(
                     let arrival_ns = log_ns.map_or(end_ns, |t| t.max(end_ns));
                     let ev = pipeline.push_at(ch, &b, arrival_ns);
                     emit(ev, &mut out, sinks)?;
-                    for a in pipeline.take_health_alerts() {
+                    for a in pipeline
+                        .take_health_alerts()
+                        .into_iter()
+                        .chain(pipeline.take_modal_alerts())
+                    {
                         for s in sinks.iter_mut() {
                             s.alert(&a)?;
                         }
@@ -314,6 +329,7 @@ pub fn replay(
                     out.truth.push(t)
                 }
                 Ok(Item::Vehicle(v)) => pipeline.push_vehicle(v),
+                Ok(Item::Temperature(b)) => pipeline.push_temperature(&b),
                 Ok(Item::Skip) => {}
                 Err(e) => {
                     let fatal = is_fatal(&e);
@@ -372,7 +388,17 @@ pub fn replay(
     }
     let ev = pipeline.finish();
     emit(ev, &mut out, sinks)?;
+    for a in pipeline.take_modal_alerts() {
+        for s in sinks.iter_mut() {
+            s.alert(&a)?;
+        }
+        out.alerts += 1;
+    }
     out.counters = Some(pipeline.counters());
+    let m = pipeline.modal();
+    if m.enabled() {
+        out.modal = Some((m.status(), m.records().cloned().collect()));
+    }
     Ok(out)
 }
 

@@ -94,6 +94,11 @@ pub enum TopicKind {
         /// Which sensor.
         channel: Channel,
     },
+    /// `bridge/{id}/temperature` (sample batches, °C).
+    Temperature {
+        /// Bridge id from the topic.
+        bridge: String,
+    },
     /// `sim/{id}/truth/crossings`.
     Truth {
         /// Bridge id from the topic.
@@ -123,6 +128,9 @@ impl TopicKind {
                 channel: Channel::Accel,
             },
             ["bridge", id, "vehicles"] if !id.is_empty() => TopicKind::Vehicles {
+                bridge: (*id).to_string(),
+            },
+            ["bridge", id, "temperature"] if !id.is_empty() => TopicKind::Temperature {
                 bridge: (*id).to_string(),
             },
             ["sim", id, "truth", "crossings"] if !id.is_empty() => TopicKind::Truth {
@@ -355,6 +363,12 @@ mod tests {
         assert_eq!(
             TopicKind::of("/sim/b1/truth/crossings"),
             TopicKind::Truth {
+                bridge: "b1".into()
+            }
+        );
+        assert_eq!(
+            TopicKind::of("/bridge/b1/temperature"),
+            TopicKind::Temperature {
                 bridge: "b1".into()
             }
         );

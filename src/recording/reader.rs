@@ -57,6 +57,8 @@ pub enum Payload {
     /// A vehicle-information record on `bridge/{id}/vehicles`.
     Vehicle(VehicleRecord),
     /// Any other JSON message (events, alerts, truth time series, ...).
+    /// Any other JSON message (events, alerts, truth time series, ...; also the sample
+    /// batches of `bridge/{id}/temperature`, checked, whatever `decode_other` says).
     Json(serde_json::Value),
 }
 
@@ -440,19 +442,26 @@ impl State {
             expected,
             reason,
         };
-        let payload = match &ch.kind {
-            TopicKind::Samples { channel, .. } => {
-                const EXPECTED: &str = "a sample batch {t0_ns, period_ns, values}";
-                let batch: SampleBatch = crate::signal::batch_json::decode(data)
-                    .map_err(|e| payload_err(EXPECTED, e.to_string()))?;
-                if batch.values.is_empty() {
-                    return Err(payload_err(EXPECTED, "`values` is empty".into()));
-                }
-                if batch.period_ns == 0 {
-                    return Err(payload_err(EXPECTED, "`period_ns` is 0".into()));
-                }
-                Payload::Batch(*channel, batch)
+        let sample_batch = || -> Result<SampleBatch, RecordingError> {
+            const EXPECTED: &str = "a sample batch {t0_ns, period_ns, values}";
+            let batch: SampleBatch = crate::signal::batch_json::decode(data)
+                .map_err(|e| payload_err(EXPECTED, e.to_string()))?;
+            if batch.values.is_empty() {
+                return Err(payload_err(EXPECTED, "`values` is empty".into()));
             }
+            if batch.period_ns == 0 {
+                return Err(payload_err(EXPECTED, "`period_ns` is 0".into()));
+            }
+            Ok(batch)
+        };
+        let payload = match &ch.kind {
+            TopicKind::Samples { channel, .. } => Payload::Batch(*channel, sample_batch()?),
+            // Checked as a sample batch, handed on as JSON (decoded even without
+            // `decode_other`: the agent's modal tracker reads it).
+            TopicKind::Temperature { .. } => Payload::Json(
+                serde_json::to_value(sample_batch()?)
+                    .map_err(|e| payload_err("JSON", e.to_string()))?,
+            ),
             TopicKind::Truth { .. } => Payload::Truth(
                 serde_json::from_slice(data)
                     .map_err(|e| payload_err("a truth record", e.to_string()))?,
@@ -513,6 +522,7 @@ mod tests {
             axle_spacings_m: vec![3.5, 1.3],
             enter_time_ns: 1_700_000_002_000_000_000,
             leave_time_ns: 1_700_000_004_000_000_000,
+            bridge_fn_hz: 3.39,
         }
     }
 
@@ -571,6 +581,7 @@ mod tests {
             daf: None,
             daf_strain_only: Some(1.05),
             fn_hz: 3.39,
+            fn_source: "configured".into(),
             estimator: "dls".into(),
             flags: vec!["gap".into()],
             class: None,

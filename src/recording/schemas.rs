@@ -43,11 +43,13 @@ pub const TRUTH: &str = r#"{
     "axle_loads_kg": { "type": "array", "items": { "type": "number" } },
     "axle_spacings_m": { "type": "array", "items": { "type": "number" } },
     "enter_time_ns": { "type": "integer", "minimum": 0 },
-    "leave_time_ns": { "type": "integer", "minimum": 0 }
+    "leave_time_ns": { "type": "integer", "minimum": 0 },
+    "bridge_fn_hz": { "type": ["number", "null"], "description": "first natural frequency of the bridge during this crossing, Hz (null in older recordings)" }
   },
   "required": ["vehicle_id", "class", "gvw_kg", "speed_kmh", "peak_time_ns", "total_moment_nm",
                "static_moment_nm", "daf", "accel_at_peak_mps2", "strain_peak_ue",
-               "axle_loads_kg", "axle_spacings_m", "enter_time_ns", "leave_time_ns"]
+               "axle_loads_kg", "axle_spacings_m", "enter_time_ns", "leave_time_ns",
+               "bridge_fn_hz"]
 }"#;
 
 /// Schema name of [`TRUTH_SAMPLE`].
@@ -92,6 +94,7 @@ pub const EVENT: &str = r#"{
     "daf": { "type": ["number", "null"] },
     "daf_strain_only": { "type": ["number", "null"] },
     "fn_hz": { "type": "number" },
+    "fn_source": { "type": "string", "enum": ["configured", "tracked"], "description": "configured bridge fn, or the fn tracked from free-vibration tails" },
     "estimator": { "type": "string" },
     "flags": { "type": "array", "items": { "type": "string" } },
     "class": { "type": ["string", "null"], "description": "class whose signature was used; null: the default" }
@@ -99,7 +102,7 @@ pub const EVENT: &str = r#"{
   "required": ["bridge", "event_id", "start_time_ns", "end_time_ns", "peak_time_ns",
                "strain_peak_ue", "baseline_ue", "accel_at_peak_mps2", "total_moment_nm",
                "dynamic_moment_nm", "static_moment_nm", "daf", "daf_strain_only", "fn_hz",
-               "estimator", "flags", "class"]
+               "fn_source", "estimator", "flags", "class"]
 }"#;
 
 /// Schema name of [`VEHICLE`].
@@ -130,7 +133,7 @@ pub const ALERT: &str = r#"{
   "properties": {
     "bridge": { "type": "string" },
     "time_ns": { "type": "integer", "minimum": 0 },
-    "kind": { "type": "string", "enum": ["daf_over_threshold", "fault", "stream_health"] },
+    "kind": { "type": "string", "enum": ["daf_over_threshold", "fault", "stream_health", "fn_drift"] },
     "event_id": { "type": ["integer", "null"], "minimum": 0 },
     "daf": { "type": ["number", "null"] },
     "threshold_daf": { "type": ["number", "null"] },
@@ -213,6 +216,7 @@ mod tests {
                 axle_spacings_m: vec![],
                 enter_time_ns: 0,
                 leave_time_ns: 0,
+                bridge_fn_hz: 3.0,
             })
             .unwrap(),
         );
@@ -233,6 +237,7 @@ mod tests {
                 daf: None,
                 daf_strain_only: None,
                 fn_hz: 3.0,
+                fn_source: "configured".into(),
                 estimator: "dls".into(),
                 flags: vec![],
                 class: Some("sa6".into()),

@@ -44,6 +44,10 @@ pub mod keys {
     pub fn vehicles(bridge: &str) -> String {
         format!("bridge/{bridge}/vehicles")
     }
+    /// Deck temperature, °C (sample batches; optional, used by [`crate::agent::modal`]).
+    pub fn temperature(bridge: &str) -> String {
+        format!("bridge/{bridge}/temperature")
+    }
     /// Simulator ground truth, one record per vehicle.
     pub fn truth(bridge: &str) -> String {
         format!("sim/{bridge}/truth/crossings")
@@ -265,6 +269,11 @@ pub struct Event {
     pub daf_strain_only: Option<f64>,
     /// First natural frequency used, Hz.
     pub fn_hz: f64,
+    /// Where `fn_hz` came from: `configured` (the bridge's, from the configuration or the
+    /// recording) or `tracked` (the running fn of the free-vibration tails,
+    /// [`crate::agent::modal`]). Results written before this field read as `configured`.
+    #[serde(default = "configured")]
+    pub fn_source: String,
     /// Estimator that produced `dynamic_moment_nm` (`dls`, ...).
     pub estimator: String,
     /// Conditions worth knowing (multiple presence, saturation, gap, envelope, ...).
@@ -291,6 +300,10 @@ pub struct VehicleRecord {
     pub vehicle_id: Option<String>,
 }
 
+fn configured() -> String {
+    "configured".into()
+}
+
 /// Reads a number or `null` (written for an undefined value, e.g. no acceleration) as NaN.
 fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
@@ -307,6 +320,9 @@ pub enum AlertKind {
     /// A sensor stream went bad: silent, stuck, saturated, drifting, or clocks diverging
     /// (see [`crate::agent::health`]); one alert per fault.
     StreamHealth,
+    /// The tracked first natural frequency left the band around its baseline (a possible
+    /// stiffness change; [`crate::agent::modal`]).
+    FnDrift,
 }
 
 /// An alert (`bridge/{id}/daf/alerts`).
@@ -359,6 +375,14 @@ pub struct Truth {
     pub enter_time_ns: u64,
     /// Time the last axle leaves the bridge, ns.
     pub leave_time_ns: u64,
+    /// First natural frequency of the bridge during this crossing (the FE model, with any
+    /// stiffness change or temperature effect), Hz; `null`/NaN in older recordings.
+    #[serde(default = "nan", deserialize_with = "null_as_nan")]
+    pub bridge_fn_hz: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// The 30 m stock bridge (Table 5.11) as a recording describes it, for tests.
