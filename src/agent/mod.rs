@@ -17,6 +17,7 @@
 //! - [`pipeline`]: batches in, [`crate::signal::Event`]s out, with counters.
 //! - [`replay`]: recordings through the pipeline; [`live`]: Zenoh through the pipeline.
 //! - [`sink`]: table, JSON lines, results MCAP.
+//! - [`notify`]: systemd readiness and watchdog notification for `daf run`.
 
 pub mod align;
 pub mod config;
@@ -24,6 +25,7 @@ pub mod detect;
 pub mod estimate;
 pub mod filter;
 pub mod live;
+pub mod notify;
 pub mod pipeline;
 pub mod replay;
 pub mod sink;

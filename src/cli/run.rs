@@ -4,11 +4,13 @@
 //!
 //! The tokio runtime is built here (multi-thread, 2 workers: a current-thread runtime
 //! panics inside Zenoh); the signal handler turns SIGINT/SIGTERM into a `watch` that the
-//! agent takes as its shutdown future.
+//! agent takes as its shutdown future. Under systemd that future also sends READY=1 and
+//! the watchdog pings ([`crate::agent::notify`]).
 
 use super::replay::{finish_sinks, load_config, OutputArgs};
 use super::Failure;
 use crate::agent::live::{self, LiveError};
+use crate::agent::notify;
 use anyhow::Context;
 use std::path::PathBuf;
 
@@ -79,9 +81,15 @@ pub fn run(args: Args) -> Result<(), Failure> {
             tracing::info!("signal received: shutting down");
             let _ = stop_tx.send(true);
         });
-        let shutdown = async move {
+        // Under systemd (Type=notify, WatchdogSec) the shutdown future also says READY and
+        // pings the watchdog: it is polled by the agent's owning loop.
+        let notifier = notify::Notifier::from_env().unwrap_or_else(|e| {
+            tracing::warn!(error = %e, "no service notification");
+            None
+        });
+        let shutdown = notify::supervised(notifier, async move {
             let _ = stop_rx.wait_for(|stop| *stop).await;
-        };
+        });
         let res = live::run(cfg, &mut sinks, shutdown).await;
         signals.abort();
         res
