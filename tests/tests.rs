@@ -2,6 +2,7 @@
 
 mod agent_accuracy;
 mod live;
+mod live_tls;
 mod replay_bad_input;
 mod simulate;
 mod study;

@@ -378,6 +378,33 @@ pub struct ZenohConfig {
     /// Capacity of the bounded queue between the Zenoh receive threads and the pipeline,
     /// batches (>= 1; default 1024). When it is full a batch is dropped and counted.
     pub queue_capacity: Option<usize>,
+    /// TLS of the `tls/host:port` endpoints (`[zenoh.tls]`); overrides `config_file`'s.
+    pub tls: Option<TlsConfig>,
+}
+
+/// TLS of the agent's `tls/...` endpoints, PEM files (docs/agent.md, "TLS"). The same
+/// certificate and key serve listening and, with mutual TLS, connecting. A configuration
+/// with a key is refused when it or the key is open to group/others ([`super::secrets`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TlsConfig {
+    /// The agent's certificate chain.
+    pub certificate: std::path::PathBuf,
+    /// The agent's private key (mode 600).
+    pub private_key: std::path::PathBuf,
+    /// CA the other side's certificate must chain to.
+    pub root_ca_certificate: std::path::PathBuf,
+    /// Mutual TLS: a client must present a certificate signed by that CA (default false).
+    #[serde(default)]
+    pub mutual: bool,
+    /// When connecting, check the listener's certificate name against the endpoint host
+    /// (default true).
+    #[serde(default = "yes")]
+    pub verify_name_on_connect: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl ZenohConfig {
@@ -733,6 +760,26 @@ impl AgentConfig {
                 "none".into(),
             );
         }
+        let tls_ep = z.listen.iter().chain(&z.connect).flatten();
+        if z.tls.is_none()
+            && z.config_file.is_none()
+            && tls_ep.clone().any(|e| e.starts_with("tls/"))
+        {
+            let why = " by a tls/ endpoint (or a zenoh.config_file with TLS)";
+            c.0.push(ConfigError::Missing {
+                key: "zenoh.tls".into(),
+                why: why.into(),
+            });
+        }
+        if !cfg!(feature = "tls")
+            && (z.tls.is_some() || tls_ep.clone().any(|e| e.starts_with("tls/")))
+        {
+            c.fail(
+                "zenoh.tls",
+                "unset: this daf is built without the `tls` feature",
+                "a TLS setting".into(),
+            );
+        }
         if let Some(n) = z.queue_capacity {
             if n == 0 {
                 c.fail("zenoh.queue_capacity", ">= 1", "0".into());
@@ -974,6 +1021,29 @@ mod tests {
             );
         }
         assert_eq!(text.len(), 4, "{text:#?}");
+    }
+
+    #[test]
+    fn tls_section_parses_and_a_tls_endpoint_needs_it() {
+        let c = AgentConfig::from_toml_str(
+            "[zenoh]\nlisten = [\"tls/127.0.0.1:7447\"]\n[zenoh.tls]\ncertificate = \"a.pem\"\n\
+             private_key = \"k.pem\"\nroot_ca_certificate = \"ca.pem\"\nmutual = true\n",
+        )
+        .unwrap();
+        let t = c.zenoh.tls.as_ref().unwrap();
+        assert!(t.mutual && t.verify_name_on_connect);
+        assert_eq!(t.private_key, std::path::Path::new("k.pem"));
+        assert_eq!(c.validate().is_ok(), cfg!(feature = "tls"));
+        assert!(AgentConfig::from_toml_str("[zenoh.tls]\ncertificate = \"a.pem\"\n").is_err());
+        let mut c = c;
+        c.zenoh.tls = None;
+        let errs = c.validate().unwrap_err();
+        assert!(
+            errs[0]
+                .to_string()
+                .starts_with("zenoh.tls is required by a tls/ endpoint"),
+            "{errs:?}"
+        );
     }
 
     #[test]

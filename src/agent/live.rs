@@ -129,6 +129,23 @@ pub fn zenoh_config(z: &ZenohConfig) -> Result<zenoh::Config, LiveError> {
         "scouting/multicast/enabled",
         scouting.map(|b| b.to_json()),
     )?;
+    if let Some(t) = &z.tls {
+        let path = |p: &std::path::Path| Some(p.display().to_string().to_json());
+        for (zkey, v) in [
+            ("root_ca_certificate", path(&t.root_ca_certificate)),
+            ("listen_certificate", path(&t.certificate)),
+            ("listen_private_key", path(&t.private_key)),
+            ("connect_certificate", path(&t.certificate)),
+            ("connect_private_key", path(&t.private_key)),
+            ("enable_mtls", Some(t.mutual.to_json())),
+            (
+                "verify_name_on_connect",
+                Some(t.verify_name_on_connect.to_json()),
+            ),
+        ] {
+            set("zenoh.tls", &format!("transport/link/tls/{zkey}"), v)?;
+        }
+    }
     Ok(c)
 }
 

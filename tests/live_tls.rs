@@ -1,0 +1,281 @@
+//! `daf run` over TLS on loopback: certificates are made at test time by
+//! `deploy/make-certs.sh` (openssl CLI), the agent listens on `tls/127.0.0.1:PORT` with
+//! `[zenoh.tls]`, and a Rust Zenoh client tries to reach it. With the right CA (and, for
+//! mutual TLS, a client certificate from that CA) it subscribes to the events, publishes a
+//! synthetic vehicle and gets its event back; with a wrong CA, no client certificate or a
+//! certificate from another CA it cannot open a session at all, and the agent's status
+//! (asked afterwards by the good client) shows that not one batch got in.
+
+use daf::signal::{keys, Event, SampleBatch};
+use std::net::{TcpListener, TcpStream};
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_daf");
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+const BRIDGE: &str = "b1";
+const T0_NS: u64 = 1_767_225_600_000_000_000;
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Two PKIs: `dir/good` (the fleet CA: agent-b1, consumer) and `dir/rogue` (another CA
+/// issuing a "consumer" too).
+fn make_pki(dir: &Path) -> (PathBuf, PathBuf) {
+    let (good, rogue) = (dir.join("good"), dir.join("rogue"));
+    for (d, names) in [
+        (&good, ["agent-b1", "consumer"]),
+        (&rogue, ["consumer", "x"]),
+    ] {
+        let o = Command::new("bash")
+            .arg(Path::new(ROOT).join("deploy/make-certs.sh"))
+            .arg(d)
+            .args(names)
+            .output()
+            .expect("bash and openssl are needed for the TLS test");
+        assert!(
+            o.status.success(),
+            "make-certs.sh: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    (good, rogue)
+}
+
+fn write_600(p: &Path, text: &str) {
+    std::fs::write(p, text).unwrap();
+    std::fs::set_permissions(p, std::fs::Permissions::from_mode(0o600)).unwrap();
+}
+
+fn agent_config(dir: &Path, pki: &Path, port: u16, mutual: bool) -> PathBuf {
+    let f = |n: &str| pki.join(n).display().to_string();
+    let text = format!(
+        "[bridge]\nspan_m = 30.0\nei_nm2 = 7.9e10\nmass_per_m_kg = 21068.0\nfn_hz = 3.39\n\
+         damping_ratio = 0.03\ngauge_c_m = 1.1\n\n\
+         [zenoh]\nbridge_id = \"{BRIDGE}\"\nlisten = [\"tls/127.0.0.1:{port}\"]\n\n\
+         [zenoh.tls]\ncertificate = {:?}\nprivate_key = {:?}\nroot_ca_certificate = {:?}\n\
+         mutual = {mutual}\n",
+        f("agent-b1.pem"),
+        f("agent-b1.key"),
+        f("ca.pem"),
+    );
+    let p = dir.join("agent.toml");
+    write_600(&p, &text);
+    p
+}
+
+/// Kills the agent if the test fails before it is stopped.
+struct Agent(Child);
+
+impl Drop for Agent {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn start_agent(cfg: &Path, port: u16) -> Agent {
+    let mut child = Command::new(BIN)
+        .args([
+            "--log", "warn", "run", "--quiet", "--format", "jsonl", "--config",
+        ])
+        .arg(cfg)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while TcpStream::connect(("127.0.0.1", port)).is_err() {
+        if let Some(st) = child.try_wait().unwrap() {
+            let o = child.wait_with_output().unwrap();
+            panic!(
+                "daf run exited early ({st}):\n{}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20), "not listening");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Agent(child)
+}
+
+fn stop_agent(mut a: Agent) -> (std::process::ExitStatus, String) {
+    // SAFETY: plain kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(a.0.id() as i32, libc::SIGINT) }, 0);
+    let t0 = Instant::now();
+    let st = loop {
+        if let Some(st) = a.0.try_wait().unwrap() {
+            break st;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "no exit after SIGINT"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut err = String::new();
+    use std::io::Read;
+    let _ = a.0.stderr.take().unwrap().read_to_string(&mut err);
+    (st, err)
+}
+
+/// A client session's configuration: CA, optional client certificate and key.
+fn client_config(port: u16, ca: &Path, cert: Option<(&Path, &Path)>) -> zenoh::Config {
+    let mut tls = format!("root_ca_certificate: {:?}", ca.display().to_string());
+    if let Some((c, k)) = cert {
+        tls += &format!(
+            ", enable_mtls: true, connect_certificate: {:?}, connect_private_key: {:?}",
+            c.display().to_string(),
+            k.display().to_string()
+        );
+    }
+    let json = format!(
+        "{{mode: \"client\", connect: {{endpoints: [\"tls/127.0.0.1:{port}\"]}}, \
+         scouting: {{multicast: {{enabled: false}}}}, transport: {{link: {{tls: {{{tls}}}}}}}}}"
+    );
+    zenoh::Config::from_json5(&json).unwrap()
+}
+
+/// Opens a client session, or the error (bounded in time).
+async fn open(cfg: zenoh::Config) -> Result<zenoh::Session, String> {
+    match tokio::time::timeout(Duration::from_secs(10), zenoh::open(cfg)).await {
+        Ok(r) => r.map_err(|e| e.to_string()),
+        Err(_) => Err("timed out".into()),
+    }
+}
+
+/// 25 s of strain at 100 Hz with one 3 s, 100 µε hump at 8 s, and flat acceleration, as
+/// 1 s batches, strain and accel interleaved.
+fn vehicle_batches() -> Vec<(String, SampleBatch)> {
+    let period_ns = 10_000_000;
+    let mut out = Vec::new();
+    for b in 0..25u64 {
+        let t0_ns = T0_NS + b * 1_000_000_000;
+        let strain = (0..100)
+            .map(|i| {
+                let t = (b * 100 + i) as f64 * 0.01;
+                if (8.0..11.0).contains(&t) {
+                    100.0 * (std::f64::consts::PI * (t - 8.0) / 3.0).sin().powi(2)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        for (key, values) in [
+            (keys::strain(BRIDGE), strain),
+            (keys::accel(BRIDGE), vec![0.0; 100]),
+        ] {
+            let batch = SampleBatch {
+                t0_ns,
+                period_ns,
+                values,
+            };
+            out.push((key, batch));
+        }
+    }
+    out
+}
+
+/// Batches the agent has queued for the strain stream (from its status).
+async fn strain_queued(s: &zenoh::Session) -> u64 {
+    let replies = s
+        .get(keys::status(BRIDGE))
+        .timeout(Duration::from_secs(5))
+        .await
+        .unwrap();
+    let r = replies.recv_async().await.expect("a status reply");
+    let json = r.result().expect("status ok").payload().to_bytes();
+    let v: serde_json::Value = serde_json::from_slice(&json).unwrap();
+    v["streams"]["strain"]["queued"].as_u64().unwrap()
+}
+
+async fn tls_round_trip(mutual: bool) {
+    let dir = tempfile::tempdir().unwrap();
+    let (good, rogue) = make_pki(dir.path());
+    let port = free_port();
+    let agent = start_agent(&agent_config(dir.path(), &good, port, mutual), port);
+
+    let pair = |d: &Path, n: &str| (d.join(format!("{n}.pem")), d.join(format!("{n}.key")));
+    let (gc, gk) = pair(&good, "consumer");
+    let (rc, rk) = pair(&rogue, "consumer");
+    // Wrong CA: the agent's certificate does not verify.
+    let mut bad = vec![(
+        "a client trusting another CA",
+        client_config(port, &rogue.join("ca.pem"), Some((&rc, &rk))),
+    )];
+    if mutual {
+        bad.push((
+            "a client without a certificate",
+            client_config(port, &good.join("ca.pem"), None),
+        ));
+        bad.push((
+            "a client whose certificate is from another CA",
+            client_config(port, &good.join("ca.pem"), Some((&rc, &rk))),
+        ));
+    }
+    for (what, cfg) in bad {
+        let r = open(cfg).await;
+        assert!(r.is_err(), "{what} opened a session to the agent");
+    }
+
+    let good_cfg = if mutual {
+        client_config(port, &good.join("ca.pem"), Some((&gc, &gk)))
+    } else {
+        client_config(port, &good.join("ca.pem"), None)
+    };
+    let s = open(good_cfg)
+        .await
+        .unwrap_or_else(|e| panic!("the right client cannot connect: {e}"));
+    assert_eq!(strain_queued(&s).await, 0, "a refused client got data in");
+    let sub = s
+        .declare_subscriber(keys::events(BRIDGE))
+        .with(zenoh::handlers::FifoChannel::new(64))
+        .await
+        .unwrap();
+    // Let the declarations cross before publishing.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let batches = vehicle_batches();
+    for (key, b) in &batches {
+        s.put(key, serde_json::to_vec(b).unwrap())
+            .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+            .await
+            .unwrap();
+    }
+    let sample = tokio::time::timeout(Duration::from_secs(10), sub.recv_async())
+        .await
+        .expect("no event within 10 s")
+        .unwrap();
+    let e: Event = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+    assert_eq!(e.bridge, BRIDGE);
+    // The hump's peak is at 9.5 s, 100 µε.
+    let peak_s = (e.peak_time_ns - T0_NS) as f64 * 1e-9;
+    assert!((peak_s - 9.5).abs() < 0.02, "peak at {peak_s} s");
+    assert!(
+        (e.strain_peak_ue - 100.0).abs() < 0.5,
+        "{}",
+        e.strain_peak_ue
+    );
+    assert_eq!(strain_queued(&s).await, batches.len() as u64 / 2);
+    drop(sub);
+    s.close().await.unwrap();
+
+    let (st, err) = stop_agent(agent);
+    assert!(st.success(), "daf run: {st}\n{err}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tls_right_ca_connects_wrong_ca_cannot() {
+    tls_round_trip(false).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mutual_tls_needs_a_client_certificate_from_the_ca() {
+    tls_round_trip(true).await;
+}
