@@ -5,6 +5,7 @@
 //! synthetic vehicle and gets its event back; with a wrong CA, no client certificate or a
 //! certificate from another CA it cannot open a session at all, and the agent's status
 //! (asked afterwards by the good client) shows that not one batch got in.
+//! Also: a configuration naming a key is refused while it or the key is open to others.
 
 use daf::signal::{keys, Event, SampleBatch};
 use std::net::{TcpListener, TcpStream};
@@ -278,4 +279,40 @@ async fn tls_right_ca_connects_wrong_ca_cannot() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn mutual_tls_needs_a_client_certificate_from_the_ca() {
     tls_round_trip(true).await;
+}
+
+#[test]
+fn a_config_naming_a_key_is_refused_while_open_to_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let (good, _) = make_pki(dir.path());
+    let cfg = agent_config(dir.path(), &good, free_port(), true);
+    let key = good.join("agent-b1.key");
+    let check = || {
+        let o = Command::new(BIN)
+            .arg("validate-config")
+            .arg(&cfg)
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    assert_eq!(check().0, Some(0), "{}", check().1);
+    for (path, mode) in [(&cfg, 0o644), (&key, 0o640)] {
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(mode)).unwrap();
+        let (code, err) = check();
+        assert_eq!(code, Some(2), "{err}");
+        let want = format!(
+            "{}: mode {mode:04o} gives group/others access",
+            path.display()
+        );
+        assert!(err.contains(&want), "{want:?} in {err}");
+        assert!(
+            err.contains(&format!("chmod 600 {}", path.display())),
+            "{err}"
+        );
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
+    assert_eq!(check().0, Some(0));
 }

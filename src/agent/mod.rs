@@ -18,6 +18,7 @@
 //! - [`replay`]: recordings through the pipeline; [`live`]: Zenoh through the pipeline.
 //! - [`sink`]: table, JSON lines, results MCAP.
 //! - [`notify`]: systemd readiness and watchdog notification for `daf run`.
+//! - [`secrets`]: refuses secret-bearing configuration and key files open to group/others.
 
 pub mod align;
 pub mod config;
@@ -28,6 +29,7 @@ pub mod live;
 pub mod notify;
 pub mod pipeline;
 pub mod replay;
+pub mod secrets;
 pub mod sink;
 
 /// Conditions attached to an event (its `flags`, as snake_case strings).

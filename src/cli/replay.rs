@@ -123,6 +123,14 @@ pub fn load_config(path: Option<&Path>) -> Result<AgentConfig, Failure> {
             list.join("\n")
         )));
     }
+    if let Err(errs) = crate::agent::secrets::check(&cfg, p) {
+        let list: Vec<String> = errs.iter().map(|e| format!("  {e}")).collect();
+        return Err(Failure::config(anyhow::anyhow!(
+            "{}: refused, secrets are exposed:\n{}",
+            p.display(),
+            list.join("\n")
+        )));
+    }
     Ok(cfg)
 }
 

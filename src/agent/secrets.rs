@@ -1,0 +1,237 @@
+//! Refuses a configuration that holds secrets when a file holding them is open to group or
+//! others (Unix mode bits `0o077`), as OpenSSH does for private keys. The fix is named in
+//! the error: `chmod 600 FILE`.
+//!
+//! What counts as holding secrets:
+//! - the agent TOML with `[zenoh.tls]`: it names a private key, which must be mode 600, and
+//!   so must the TOML itself (whoever can edit or read it can point the agent elsewhere);
+//! - the Zenoh `zenoh.config_file` when it names a private key or a user/password
+//!   dictionary (`transport/link/tls/{listen,connect}_private_key`,
+//!   `transport/auth/usrpwd/dictionary_file`, `transport/auth/pubkey/private_key_file`):
+//!   those files are checked; and when it holds a secret inline (`password`, `*_base64`,
+//!   `private_key_pem`): the file itself is checked.
+//!
+//! Every file is checked and every problem reported at once. No thesis equation: this is
+//! deployment security. On non-Unix systems there are no mode bits and nothing is checked.
+
+use super::config::AgentConfig;
+use std::path::{Path, PathBuf};
+
+/// A secret-bearing file that is open to group/others, or that cannot be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SecretsError {
+    /// Group or others have access.
+    #[error(
+        "{}: mode {mode:04o} gives group/others access, but it holds {what}; \
+         run `chmod 600 {}`",
+        path.display(),
+        path.display()
+    )]
+    TooOpen {
+        /// The file.
+        path: PathBuf,
+        /// Its permission bits.
+        mode: u32,
+        /// What secret it holds (or points to).
+        what: String,
+    },
+    /// The file named by a key cannot be examined.
+    #[error("{key}: cannot read {}: {reason}", path.display())]
+    Unreadable {
+        /// The configuration key naming it.
+        key: String,
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        reason: String,
+    },
+}
+
+/// Permission bits of `path`, or the reason they cannot be read.
+fn mode_of(path: &Path) -> Result<u32, String> {
+    let m = std::fs::metadata(path).map_err(|e| e.to_string())?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        Ok(m.permissions().mode() & 0o7777)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = m;
+        Ok(0o600)
+    }
+}
+
+/// Checks one file: it must exist, and when it holds a secret, be closed to group/others.
+fn check_file(errs: &mut Vec<SecretsError>, key: &str, path: &Path, secret: Option<&str>) {
+    match mode_of(path) {
+        Err(reason) => errs.push(SecretsError::Unreadable {
+            key: key.to_string(),
+            path: path.to_path_buf(),
+            reason,
+        }),
+        Ok(mode) => {
+            if let Some(what) = secret {
+                if mode & 0o077 != 0 {
+                    errs.push(SecretsError::TooOpen {
+                        path: path.to_path_buf(),
+                        mode,
+                        what: what.to_string(),
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// Inline secrets a Zenoh JSON5 file may hold (checked as text: the parsed configuration
+/// does not give them back).
+const INLINE_SECRET_MARKERS: [&str; 3] = ["password", "_base64", "private_key_pem"];
+
+/// Checks the files of `cfg`, read from `config_path` (see the module doc); every problem
+/// at once.
+pub fn check(cfg: &AgentConfig, config_path: &Path) -> Result<(), Vec<SecretsError>> {
+    let mut errs = Vec::new();
+    let z = &cfg.zenoh;
+    if let Some(t) = &z.tls {
+        let what = format!("zenoh.tls.private_key = {}", t.private_key.display());
+        check_file(&mut errs, "config", config_path, Some(&what));
+        check_file(
+            &mut errs,
+            "zenoh.tls.private_key",
+            &t.private_key,
+            Some("a TLS private key"),
+        );
+        check_file(&mut errs, "zenoh.tls.certificate", &t.certificate, None);
+        let ca = &t.root_ca_certificate;
+        check_file(&mut errs, "zenoh.tls.root_ca_certificate", ca, None);
+    }
+    if let Some(zf) = &z.config_file {
+        // Parse errors are reported by `live::zenoh_config` with their key.
+        if let Ok(zc) = zenoh::Config::from_file(zf) {
+            for (zkey, what) in [
+                ("transport/link/tls/listen_private_key", "a TLS private key"),
+                (
+                    "transport/link/tls/connect_private_key",
+                    "a TLS private key",
+                ),
+                ("transport/auth/usrpwd/dictionary_file", "user passwords"),
+                ("transport/auth/pubkey/private_key_file", "a private key"),
+            ] {
+                let file = zc
+                    .get_json(zkey)
+                    .ok()
+                    .and_then(|j| serde_json::from_str::<Option<String>>(&j).ok())
+                    .flatten();
+                if let Some(f) = file {
+                    let key = format!("{} {zkey}", zf.display());
+                    check_file(&mut errs, &key, Path::new(&f), Some(what));
+                }
+            }
+        }
+        let text = std::fs::read_to_string(zf).unwrap_or_default();
+        if let Some(m) = INLINE_SECRET_MARKERS.iter().find(|m| text.contains(*m)) {
+            let what = format!("an inline secret ({m})");
+            check_file(&mut errs, "zenoh.config_file", zf, Some(&what));
+        }
+    }
+    if errs.is_empty() {
+        Ok(())
+    } else {
+        Err(errs)
+    }
+}
+
+#[cfg(all(test, unix))]
+mod tests {
+    use super::*;
+    use std::os::unix::fs::PermissionsExt;
+
+    fn write(dir: &Path, name: &str, text: &str, mode: u32) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(mode)).unwrap();
+        p
+    }
+
+    fn tls_config(dir: &Path, key: &Path) -> AgentConfig {
+        let cert = write(dir, "cert.pem", "cert", 0o644);
+        let mut c = AgentConfig::default();
+        c.zenoh.tls = Some(super::super::config::TlsConfig {
+            certificate: cert.clone(),
+            private_key: key.to_path_buf(),
+            root_ca_certificate: cert,
+            mutual: false,
+            verify_name_on_connect: true,
+        });
+        c
+    }
+
+    #[test]
+    fn tls_key_and_its_config_must_be_closed_to_group_and_others() {
+        let d = tempfile::tempdir().unwrap();
+        let key = write(d.path(), "key.pem", "key", 0o600);
+        let toml = write(d.path(), "agent.toml", "", 0o600);
+        let c = tls_config(d.path(), &key);
+        check(&c, &toml).unwrap();
+
+        std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o640)).unwrap();
+        std::fs::set_permissions(&toml, std::fs::Permissions::from_mode(0o644)).unwrap();
+        let errs = check(&c, &toml).unwrap_err();
+        let text: Vec<String> = errs.iter().map(|e| e.to_string()).collect();
+        assert_eq!(text.len(), 2, "{text:#?}");
+        let t = toml.display();
+        assert!(text[0].starts_with(&format!("{t}: mode 0644 gives group/others access")));
+        assert!(
+            text[0].ends_with(&format!("run `chmod 600 {t}`")),
+            "{}",
+            text[0]
+        );
+        assert!(text[1].contains("mode 0640") && text[1].contains("a TLS private key"));
+
+        // Without [zenoh.tls] an open config is fine.
+        check(&AgentConfig::default(), &toml).unwrap();
+        // A missing key file is named by its key.
+        let c = tls_config(d.path(), &d.path().join("missing.pem"));
+        std::fs::set_permissions(&toml, std::fs::Permissions::from_mode(0o600)).unwrap();
+        let errs = check(&c, &toml).unwrap_err();
+        assert!(errs[0]
+            .to_string()
+            .starts_with("zenoh.tls.private_key: cannot read"));
+    }
+
+    #[test]
+    fn zenoh_config_file_secrets_are_checked() {
+        let d = tempfile::tempdir().unwrap();
+        let dict = write(d.path(), "users.txt", "agent:pw\n", 0o604);
+        let zf = write(
+            d.path(),
+            "zenoh.json5",
+            &format!(
+                "{{transport: {{auth: {{usrpwd: {{dictionary_file: \"{}\"}}}}}}}}",
+                dict.display()
+            ),
+            0o644,
+        );
+        let toml = write(d.path(), "agent.toml", "", 0o644);
+        let mut c = AgentConfig::default();
+        c.zenoh.config_file = Some(zf.clone());
+        let errs = check(&c, &toml).unwrap_err();
+        assert_eq!(errs.len(), 1, "{errs:?}");
+        assert!(
+            matches!(&errs[0], SecretsError::TooOpen { path, mode: 0o604, .. } if *path == dict)
+        );
+
+        let inline = write(
+            d.path(),
+            "inline.json5",
+            "{transport: {auth: {usrpwd: {user: \"a\", password: \"b\"}}}}",
+            0o640,
+        );
+        c.zenoh.config_file = Some(inline.clone());
+        let errs = check(&c, &toml).unwrap_err();
+        assert!(matches!(&errs[0], SecretsError::TooOpen { path, .. } if *path == inline));
+        std::fs::set_permissions(&inline, std::fs::Permissions::from_mode(0o600)).unwrap();
+        check(&c, &toml).unwrap();
+    }
+}
