@@ -1,6 +1,7 @@
 //! Integration tests: one binary, a module per purpose.
 
 mod agent_accuracy;
+mod deploy;
 mod live;
 mod live_tls;
 mod replay_bad_input;

@@ -1,0 +1,277 @@
+//! The files in `deploy/`: the systemd unit verifies and is hardened, `daf run` notifies
+//! READY / WATCHDOG / STOPPING on `$NOTIFY_SOCKET`, the zenohd fleet configuration loads
+//! and, opened as a router on loopback, enforces its access control, the storage
+//! configuration loads, and the Foxglove layout names topics the recordings have.
+
+use daf::recording::RecordingReader;
+use daf::signal::keys;
+use std::net::{TcpListener, TcpStream};
+use std::os::unix::net::UnixDatagram;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_daf");
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn deploy(name: &str) -> PathBuf {
+    Path::new(ROOT).join("deploy").join(name)
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+#[test]
+fn systemd_unit_verifies_and_is_hardened() {
+    let text = std::fs::read_to_string(deploy("daf-agent@.service")).unwrap();
+    for line in [
+        "Type=notify",
+        "DynamicUser=yes",
+        "ProtectSystem=strict",
+        "StateDirectory=daf/%i",
+        "NoNewPrivileges=yes",
+        "Restart=on-failure",
+        "WatchdogSec=30s",
+        "CapabilityBoundingSet=",
+    ] {
+        assert!(text.lines().any(|l| l == line), "{line} missing");
+    }
+    if Command::new("systemd-analyze")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        eprintln!("SKIPPED: systemd-analyze not installed");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let unit = dir.path().join("daf-agent@b1.service");
+    std::fs::write(&unit, &text).unwrap();
+    let o = Command::new("systemd-analyze")
+        .args(["verify"])
+        .arg(&unit)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && err.trim().is_empty(), "verify: {err}");
+    let o = Command::new("systemd-analyze")
+        .args(["security", "--offline=yes"])
+        .arg(&unit)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    let level: f64 = out
+        .lines()
+        .find_map(|l| {
+            l.split("Overall exposure level for daf-agent@b1.service: ")
+                .nth(1)
+        })
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no exposure level in {out}"));
+    assert!(level <= 2.0, "exposure {level} (systemd: 0 best, 10 worst)");
+}
+
+#[test]
+fn daf_run_notifies_ready_watchdog_and_stopping() {
+    let dir = tempfile::tempdir().unwrap();
+    let sock_path = dir.path().join("notify.sock");
+    let sock = UnixDatagram::bind(&sock_path).unwrap();
+    sock.set_read_timeout(Some(Duration::from_secs(20)))
+        .unwrap();
+    let port = free_port();
+    let cfg = dir.path().join("agent.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[bridge]\nspan_m = 30.0\nei_nm2 = 7.9e10\nmass_per_m_kg = 21068.0\nfn_hz = 3.39\n\
+             damping_ratio = 0.03\ngauge_c_m = 1.1\n[zenoh]\nbridge_id = \"b1\"\n\
+             listen = [\"tcp/127.0.0.1:{port}\"]\n"
+        ),
+    )
+    .unwrap();
+    let child = Command::new(BIN)
+        .args(["--log", "warn", "run", "--quiet", "--config"])
+        .arg(&cfg)
+        .env("NOTIFY_SOCKET", &sock_path)
+        .env("WATCHDOG_USEC", "200000")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut buf = [0u8; 512];
+    let mut recv = || {
+        let n = sock.recv(&mut buf).expect("a notification within 20 s");
+        String::from_utf8_lossy(&buf[..n]).into_owned()
+    };
+    let ready = recv();
+    assert!(ready.lines().any(|l| l == "READY=1"), "{ready:?}");
+    // READY comes once the loop runs, so the endpoint is listening by then.
+    TcpStream::connect(("127.0.0.1", port)).expect("listening when READY");
+    let t0 = Instant::now();
+    for _ in 0..3 {
+        assert_eq!(recv(), "WATCHDOG=1");
+    }
+    // Every 100 ms (half of 200 ms): three pings well within 1 s.
+    assert!(t0.elapsed() < Duration::from_secs(1), "{:?}", t0.elapsed());
+    // SAFETY: plain kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    let stopping = loop {
+        let m = recv();
+        if m != "WATCHDOG=1" {
+            break m;
+        }
+    };
+    assert_eq!(stopping, "STOPPING=1");
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn make_certs(dir: &Path, names: &[&str]) {
+    let o = Command::new("bash")
+        .arg(deploy("make-certs.sh"))
+        .arg(dir)
+        .args(names)
+        .output()
+        .expect("bash and openssl are needed");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// A session connecting to the router at `port` with identity `name` from `pki`, as a
+/// `mode` ("client", or "peer" as agents do).
+fn client(port: u16, pki: &Path, name: &str, mode: &str) -> zenoh::Config {
+    let f = |n: String| pki.join(n).display().to_string();
+    zenoh::Config::from_json5(&format!(
+        "{{mode: {mode:?}, connect: {{endpoints: [\"tls/127.0.0.1:{port}\"]}}, listen: {{endpoints: []}}, \
+         scouting: {{multicast: {{enabled: false}}}}, transport: {{link: {{tls: {{ \
+         root_ca_certificate: {:?}, enable_mtls: true, connect_certificate: {:?}, \
+         connect_private_key: {:?}}}}}}}}}",
+        f("ca.pem".into()),
+        f(format!("{name}.pem")),
+        f(format!("{name}.key")),
+    ))
+    .unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn zenohd_fleet_config_enforces_its_access_control() {
+    let dir = tempfile::tempdir().unwrap();
+    let pki = dir.path();
+    make_certs(pki, &["router", "agent-b1", "consumer"]);
+    let mut cfg = zenoh::Config::from_file(deploy("zenohd-fleet.json5")).unwrap();
+    assert_eq!(cfg.get_json("access_control/enabled").unwrap(), "true");
+    let port = free_port();
+    let set = |c: &mut zenoh::Config, k: &str, v: String| c.insert_json5(k, &v).unwrap();
+    set(
+        &mut cfg,
+        "listen/endpoints",
+        format!("[\"tls/127.0.0.1:{port}\"]"),
+    );
+    for (k, f) in [
+        ("root_ca_certificate", "ca.pem"),
+        ("listen_certificate", "router.pem"),
+        ("listen_private_key", "router.key"),
+    ] {
+        let p = format!("{:?}", pki.join(f).display().to_string());
+        set(&mut cfg, &format!("transport/link/tls/{k}"), p);
+    }
+    let router = zenoh::open(cfg)
+        .await
+        .expect("the fleet config opens as a router");
+
+    let agent = zenoh::open(client(port, pki, "agent-b1", "peer"))
+        .await
+        .unwrap();
+    // Two consumer sessions: a session delivers its own puts to its own subscribers
+    // without the router, so the one that tries to publish must not be the reader.
+    let consumer = zenoh::open(client(port, pki, "consumer", "client"))
+        .await
+        .unwrap();
+    let reader = zenoh::open(client(port, pki, "consumer", "client"))
+        .await
+        .unwrap();
+    let sub = reader
+        .declare_subscriber("bridge/*/daf/events")
+        .with(zenoh::handlers::FifoChannel::new(64))
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    // Denied: agent-b1 on another bridge's keys, the consumer on any key.
+    agent.put(keys::events("b2"), "b1 as b2").await.unwrap();
+    consumer
+        .put(keys::events("b1"), "consumer as b1")
+        .await
+        .unwrap();
+    // Allowed: agent-b1 on its own.
+    agent.put(keys::events("b1"), "b1").await.unwrap();
+    let got = |s: zenoh::sample::Sample| {
+        (
+            s.key_expr().to_string(),
+            s.payload().try_to_string().unwrap().into_owned(),
+        )
+    };
+    let first = tokio::time::timeout(Duration::from_secs(5), sub.recv_async())
+        .await
+        .expect("agent-b1's own event reaches the consumer")
+        .unwrap();
+    assert_eq!(got(first), (keys::events("b1"), "b1".to_string()));
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let rest: Vec<_> = sub.drain().map(got).collect();
+    assert!(rest.is_empty(), "denied puts got through: {rest:?}");
+    for s in [agent, consumer, reader, router] {
+        s.close().await.unwrap();
+    }
+}
+
+#[test]
+fn zenohd_storage_config_loads_with_its_storages() {
+    for f in ["zenohd-storage-fs.json5", "zenohd-fleet.json5"] {
+        let c = zenoh::Config::from_file(deploy(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        let storages = c.get_json("plugins/storage_manager/storages").unwrap();
+        let v: serde_json::Value = serde_json::from_str(&storages).unwrap();
+        for (name, key) in [("daf_events", "events"), ("daf_alerts", "alerts")] {
+            assert_eq!(v[name]["key_expr"], format!("bridge/*/daf/{key}"), "{f}");
+        }
+    }
+}
+
+#[test]
+fn foxglove_layout_topics_are_the_recordings_topics() {
+    let text = std::fs::read_to_string(deploy("foxglove-layout.json")).unwrap();
+    let layout: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut topics = Vec::new();
+    for panel in layout["configById"].as_object().unwrap().values() {
+        for p in panel["paths"].as_array().into_iter().flatten() {
+            let path = p["value"].as_str().unwrap();
+            topics.push(path.split('.').next().unwrap().to_string());
+        }
+        if let Some(t) = panel["topicPath"].as_str() {
+            topics.push(t.to_string());
+        }
+    }
+    let rec = RecordingReader::open(Path::new(ROOT).join("recordings/demo.mcap")).unwrap();
+    let id = rec.bridge().unwrap().id.clone();
+    let mut known: Vec<String> = [
+        keys::strain(&id),
+        keys::accel(&id),
+        keys::truth(&id),
+        keys::truth_series(&id),
+        keys::events(&id),
+        keys::alerts(&id),
+    ]
+    .iter()
+    .map(|k| keys::topic(k))
+    .collect();
+    known.sort();
+    for t in &topics {
+        assert!(known.contains(t), "{t} is not a topic of {id}: {known:?}");
+    }
+    for k in [keys::strain(&id), keys::accel(&id), keys::events(&id)] {
+        assert!(topics.contains(&keys::topic(&k)), "{k} not shown");
+    }
+}
