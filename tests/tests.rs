@@ -2,6 +2,7 @@
 
 mod agent_accuracy;
 mod deploy;
+mod fuzz_regressions;
 mod live;
 mod live_tls;
 mod replay_bad_input;

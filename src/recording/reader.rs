@@ -280,6 +280,34 @@ impl RecordingReader {
     }
 }
 
+/// Whether an attachment record is too short for its CRC: mcap 0.26's `parse_record`
+/// slices `body[header_len..body.len() - 4]` without checking and panics on such a record
+/// (found by `fuzz/` target `mcap_reader`; regression test `tests/fuzz_regressions.rs`).
+/// `None` when the record is long enough, or so short that `parse_record` itself reports
+/// the truncated header as an error.
+fn attachment_too_short(body: &[u8]) -> Option<String> {
+    let u32_at = |p: usize| {
+        let b: [u8; 4] = body.get(p..p.checked_add(4)?)?.try_into().ok()?;
+        Some(u32::from_le_bytes(b) as usize)
+    };
+    // log_time, create_time (u64 each), then the name and media type (u32 length + bytes).
+    let mut pos = 16usize;
+    for _ in 0..2 {
+        pos = pos.checked_add(4)?.checked_add(u32_at(pos)?)?;
+    }
+    // data_len (u64), and after the data a u32 CRC.
+    let header_len = pos.checked_add(8)?;
+    if header_len > body.len() {
+        return None;
+    }
+    (body.len() < header_len + 4).then(|| {
+        format!(
+            "attachment record of {} bytes is shorter than its {header_len}-byte header and 4-byte CRC",
+            body.len()
+        )
+    })
+}
+
 impl Iterator for RecordingReader {
     type Item = Result<Item, RecordingError>;
 
@@ -324,6 +352,11 @@ impl State {
     fn handle(&mut self, opcode: u8, data: &[u8]) -> Result<Option<Item>, (RecordingError, bool)> {
         if opcode == op::DATA_END {
             self.past_data_end = true;
+        }
+        if opcode == op::ATTACHMENT {
+            if let Some(reason) = attachment_too_short(data) {
+                return Err((self.corrupt(reason), true));
+            }
         }
         let record = match mcap::parse_record(opcode, data) {
             Ok(r) => r,
