@@ -236,7 +236,24 @@ impl RecordingReader {
             return None;
         }
         loop {
-            let event = match self.parser.next_event() {
+            // mcap 0.26's LinearReader can panic on crafted chunks (an inner record longer
+            // than its chunk overflows `compressed_remaining`; found by fuzz/mcap_reader): a
+            // panic there is a damaged file, not a crash.
+            let parser = &mut self.parser;
+            let next = unpanic(move || {
+                let p = parser;
+                p.next_event()
+            });
+            let next = match next {
+                Ok(n) => n,
+                Err(why) => {
+                    self.done = true;
+                    return Some(Err(self
+                        .state
+                        .corrupt(format!("the MCAP parser failed on this data ({why})"))));
+                }
+            };
+            let event = match next {
                 None => {
                     self.done = true;
                     return None;
@@ -278,6 +295,16 @@ impl RecordingReader {
             }
         }
     }
+}
+
+/// Runs `f`, turning a panic into its message (for the third-party MCAP parser only).
+fn unpanic<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|p| {
+        p.downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "panic".into())
+    })
 }
 
 /// Whether an attachment record is too short for its CRC: mcap 0.26's `parse_record`
