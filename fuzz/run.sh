@@ -13,6 +13,8 @@ secs=${1:-180}
 [ "$#" -gt 0 ] && shift
 if [ "$#" -eq 0 ]; then set -- mcap_reader wav_reader sample_batch agent_config; fi
 san=${SANITIZER:-none}
+# The file targets write their input to a temporary file: keep it in memory when possible.
+if [ -z "${TMPDIR:-}" ] && [ -d /dev/shm ] && [ -w /dev/shm ]; then export TMPDIR=/dev/shm; fi
 cargo fuzz build -s "$san"
 
 # Seeds (not committed): a short simulated recording, its WAV channel and results, sample
