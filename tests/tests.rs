@@ -1,7 +1,10 @@
 //! Integration tests: one binary, a module per purpose.
 
 mod agent_accuracy;
+mod deploy;
+mod fuzz_regressions;
 mod live;
+mod live_tls;
 mod modal_estimator;
 mod modal_tracking;
 mod replay_bad_input;

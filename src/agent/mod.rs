@@ -21,6 +21,8 @@
 //! - [`replay`]: recordings through the pipeline; [`live`]: Zenoh through the pipeline.
 //! - [`sink`]: table, JSON lines, results MCAP.
 //! - [`vehicles`]: per-class signatures chosen by the vehicle-information stream.
+//! - [`notify`]: systemd readiness and watchdog notification for `daf run`.
+//! - [`secrets`]: refuses secret-bearing configuration and key files open to group/others.
 
 pub mod align;
 pub mod config;
@@ -31,8 +33,10 @@ pub mod health;
 pub mod journal;
 pub mod live;
 pub mod modal;
+pub mod notify;
 pub mod pipeline;
 pub mod replay;
+pub mod secrets;
 pub mod sink;
 pub mod vehicles;
 

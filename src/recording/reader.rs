@@ -241,7 +241,24 @@ impl RecordingReader {
             return None;
         }
         loop {
-            let event = match self.parser.next_event() {
+            // mcap 0.26's LinearReader can panic on crafted chunks (an inner record longer
+            // than its chunk overflows `compressed_remaining`; found by fuzz/mcap_reader): a
+            // panic there is a damaged file, not a crash.
+            let parser = &mut self.parser;
+            let next = unpanic(move || {
+                let p = parser;
+                p.next_event()
+            });
+            let next = match next {
+                Ok(n) => n,
+                Err(why) => {
+                    self.done = true;
+                    return Some(Err(self
+                        .state
+                        .corrupt(format!("the MCAP parser failed on this data ({why})"))));
+                }
+            };
+            let event = match next {
                 None => {
                     self.done = true;
                     return None;
@@ -283,6 +300,44 @@ impl RecordingReader {
             }
         }
     }
+}
+
+/// Runs `f`, turning a panic into its message (for the third-party MCAP parser only).
+fn unpanic<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|p| {
+        p.downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "panic".into())
+    })
+}
+
+/// Whether an attachment record is too short for its CRC: mcap 0.26's `parse_record`
+/// slices `body[header_len..body.len() - 4]` without checking and panics on such a record
+/// (found by `fuzz/` target `mcap_reader`; regression test `tests/fuzz_regressions.rs`).
+/// `None` when the record is long enough, or so short that `parse_record` itself reports
+/// the truncated header as an error.
+fn attachment_too_short(body: &[u8]) -> Option<String> {
+    let u32_at = |p: usize| {
+        let b: [u8; 4] = body.get(p..p.checked_add(4)?)?.try_into().ok()?;
+        Some(u32::from_le_bytes(b) as usize)
+    };
+    // log_time, create_time (u64 each), then the name and media type (u32 length + bytes).
+    let mut pos = 16usize;
+    for _ in 0..2 {
+        pos = pos.checked_add(4)?.checked_add(u32_at(pos)?)?;
+    }
+    // data_len (u64), and after the data a u32 CRC.
+    let header_len = pos.checked_add(8)?;
+    if header_len > body.len() {
+        return None;
+    }
+    (body.len() < header_len + 4).then(|| {
+        format!(
+            "attachment record of {} bytes is shorter than its {header_len}-byte header and 4-byte CRC",
+            body.len()
+        )
+    })
 }
 
 impl Iterator for RecordingReader {
@@ -329,6 +384,11 @@ impl State {
     fn handle(&mut self, opcode: u8, data: &[u8]) -> Result<Option<Item>, (RecordingError, bool)> {
         if opcode == op::DATA_END {
             self.past_data_end = true;
+        }
+        if opcode == op::ATTACHMENT {
+            if let Some(reason) = attachment_too_short(data) {
+                return Err((self.corrupt(reason), true));
+            }
         }
         let record = match mcap::parse_record(opcode, data) {
             Ok(r) => r,
