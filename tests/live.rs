@@ -7,7 +7,7 @@
 //! loudly without them unless `DAF_SKIP_PYTHON=1`.
 
 use daf::recording::{Payload, RecordingReader};
-use daf::signal::{keys, BridgeInfo, Event};
+use daf::signal::{keys, BridgeInfo, Channel, Event};
 use std::io::Read;
 use std::net::{TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
@@ -572,6 +572,105 @@ fn live_journal_survives_sigkill_and_republishes_to_a_late_subscriber() {
         journal_ids(&journal),
         vec![1, 2, 3, 4],
         "each event once in the journal"
+    );
+    let (exit, err) = live.stop();
+    assert_eq!(exit.code(), Some(0), "{err}");
+}
+
+/// VmRSS of process `pid`, kB.
+fn rss_kb(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines()
+        .find(|l| l.starts_with("VmRSS:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+/// Issue 6 soak: one hour of simulated traffic (`config/scenarios/busy-lane-1h.toml`'s 120
+/// BD7, ~30 s apart, here on the 25 m stock bridge) through the live path at 60× real time:
+/// every vehicle's event arrives, nothing is dropped, memory stays flat. About 2 minutes, so
+/// it is not in the default run:
+/// `cargo test --test integration live_soak -- --ignored --nocapture` (figures in
+/// docs/benchmarks.md).
+#[test]
+#[ignore]
+fn live_soak_one_hour_at_60x_real_time() {
+    if !python_ready() {
+        return;
+    }
+    let scen = std::path::Path::new(ROOT).join("config/scenarios/busy-lane-1h.toml");
+    // The helper simulates on the 25 m stock bridge, noise-free; the scenario gives the
+    // traffic (120 BD7, ~30 s apart: one hour).
+    let mut live = Live::start_with(&["--scenario", scen.to_str().unwrap()], "", 120, 120);
+    let o = Command::new(BIN)
+        .args(["replay", "--format", "jsonl"])
+        .arg(&live.rec)
+        .output()
+        .unwrap();
+    let expected = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .filter(|l| l.contains("\"type\":\"event\""))
+        .count();
+    // The recording's length, from its strain batches.
+    let (mut t_first, mut t_last) = (u64::MAX, 0u64);
+    for item in RecordingReader::open(&live.rec).unwrap() {
+        if let Payload::Batch(Channel::Strain, b) = item.unwrap().payload {
+            t_first = t_first.min(b.t0_ns);
+            t_last = t_last.max(b.end_ns());
+        }
+    }
+    let traffic_s = (t_last - t_first) as f64 / 1e9;
+    let pid = live.agent.0.as_ref().unwrap().id();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let sampler = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut v = Vec::new();
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                if let Some(kb) = rss_kb(pid) {
+                    v.push(kb);
+                }
+                std::thread::sleep(Duration::from_millis(500));
+            }
+            v
+        })
+    };
+    let t0 = Instant::now();
+    let s = live.python(&["--speed", "65", "--expect", &expected.to_string()]);
+    let wall = t0.elapsed();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let rss = sampler.join().unwrap();
+    let events = s["events"].as_array().unwrap().len();
+    let st = &s["status"];
+    let dropped: u64 = ["strain", "accel"]
+        .iter()
+        .map(|k| st["streams"][k]["dropped_full"].as_u64().unwrap())
+        .sum();
+    let n = rss.len();
+    let (first, last) = (rss[n / 10], rss[n - 1]);
+    let max = *rss.iter().max().unwrap();
+    eprintln!(
+        "SOAK: {traffic_s:.0} s of traffic published in {:.1} s ({:.0}× real time); {events}/{expected} events, {dropped} batches dropped, {} samples; RSS kB after 10 %: {first}, end: {last}, max: {max}; latency p50 {} ms p99 {} ms",
+        s["publish_s"].as_f64().unwrap(),
+        traffic_s / s["publish_s"].as_f64().unwrap(),
+        st["counters"]["strain_samples_in"].as_u64().unwrap()
+            + st["counters"]["accel_samples_in"].as_u64().unwrap(),
+        st["latency"]["p50_ms"],
+        st["latency"]["p99_ms"],
+    );
+    eprintln!("SOAK wall {wall:?}");
+    assert!(traffic_s > 3000.0, "{traffic_s} s is not an hour");
+    assert!(
+        traffic_s / s["publish_s"].as_f64().unwrap() >= 60.0,
+        "slower than 60× real time"
+    );
+    assert_eq!(events, expected, "every vehicle's event");
+    assert_eq!(dropped, 0, "no batch dropped");
+    assert!(
+        last <= first + first / 5,
+        "memory grew: {first} → {last} kB"
     );
     let (exit, err) = live.stop();
     assert_eq!(exit.code(), Some(0), "{err}");
