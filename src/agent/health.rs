@@ -312,48 +312,61 @@ impl HealthMonitor {
         };
         let stuck_ns = (cfg.stuck_after_s * NS_PER_S) as u64;
         let tau_ns = cfg.accel_offset_time_constant_s * NS_PER_S;
-        // The running mean's step for one period (samples within a batch are uniform).
-        let a_period = 1.0 - (-(batch.period_ns as f64) / tau_ns).exp();
+        // The running mean's step for one batch.
+        let batch_ns = batch.period_ns as f64 * batch.values.len() as f64;
+        let a_batch = 1.0 - (-batch_ns / tau_ns).exp();
         let mut stuck = None;
-        let mut saturated = None;
+        let saturated;
         let mut offset = None;
         {
             let s = &mut self.streams[k];
             s.last_arrival_ns = Some(arrival_ns);
-            for (i, &x) in batch.values.iter().enumerate() {
+            // Per batch, not per sample (replay throughput, docs/benchmarks.md).
+            let t_of = |i: usize| {
+                batch
+                    .t0_ns
+                    .saturating_add(batch.period_ns.saturating_mul(i as u64))
+            };
+            let finite = batch.values.iter().copied().filter(|x| x.is_finite());
+            s.samples += finite.clone().count() as u64;
+            saturated = finite.clone().find(|x| x.abs() >= sat);
+            // Stuck: the run of samples within `tol` (peak to peak) that ends now. The
+            // batch's longest such suffix, joined to the run before it when the whole
+            // batch fits with that run.
+            let (mut lo, mut hi, mut j) = (f64::INFINITY, f64::NEG_INFINITY, batch.values.len());
+            for (i, &x) in batch.values.iter().enumerate().rev() {
                 if !x.is_finite() {
                     continue;
                 }
-                let t = batch
-                    .t0_ns
-                    .saturating_add(batch.period_ns.saturating_mul(i as u64));
-                s.samples += 1;
-                if x.abs() >= sat {
-                    saturated.get_or_insert(x);
+                if hi.max(x) - lo.min(x) > tol {
+                    break;
                 }
+                (lo, hi, j) = (lo.min(x), hi.max(x), i);
+            }
+            if j < batch.values.len() {
                 s.run = match s.run {
-                    Some((t0, lo, hi)) if hi.max(x) - lo.min(x) <= tol => {
-                        Some((t0, lo.min(x), hi.max(x)))
+                    Some((t0, rlo, rhi)) if j == 0 && hi.max(rhi) - lo.min(rlo) <= tol => {
+                        Some((t0, lo.min(rlo), hi.max(rhi)))
                     }
-                    _ => Some((t, x, x)),
+                    _ => Some((t_of(j), lo, hi)),
                 };
-                if let Some((t0, lo, hi)) = s.run {
-                    if t.saturating_sub(t0) >= stuck_ns {
-                        stuck = Some((t - t0, lo, hi));
-                    }
+            }
+            if let (Some((t0, lo, hi)), Some(last)) = (s.run, batch.values.len().checked_sub(1)) {
+                let t = t_of(last);
+                if t.saturating_sub(t0) >= stuck_ns {
+                    stuck = Some((t - t0, lo, hi));
                 }
-                if channel == Channel::Accel {
+            }
+            // The running mean with time constant τ, stepped once per batch by the batch's
+            // mean over its duration (exact for the mean, a batch's lag for the drift test).
+            if channel == Channel::Accel {
+                let n = finite.clone().count();
+                if n > 0 {
+                    let bm = finite.sum::<f64>() / n as f64;
+                    let t = t_of(batch.values.len() - 1);
                     s.mean = Some(match s.mean {
-                        None => (t, x),
-                        Some((tp, m)) => {
-                            let dt = t.saturating_sub(tp);
-                            let a = if dt == batch.period_ns {
-                                a_period
-                            } else {
-                                1.0 - (-(dt as f64) / tau_ns).exp()
-                            };
-                            (t, m + a * (x - m))
-                        }
+                        None => (t, bm),
+                        Some((_, m)) => (t, m + a_batch * (bm - m)),
                     });
                 }
             }

@@ -21,6 +21,8 @@ pub fn decode(data: &[u8]) -> Result<SampleBatch, serde_json::Error> {
 }
 
 struct Cursor<'a> {
+    /// The payload, checked as UTF-8 once, so numbers are sliced out as `&str` for free.
+    text: &'a str,
     s: &'a [u8],
     i: usize,
 }
@@ -95,8 +97,8 @@ impl<'a> Cursor<'a> {
                 return None;
             }
         }
-        // ASCII by construction.
-        std::str::from_utf8(&self.s[start..self.i]).ok()
+        // ASCII by construction, so both ends are char boundaries.
+        self.text.get(start..self.i)
     }
     /// A non-negative integer that fits u64.
     fn u64(&mut self) -> Option<u64> {
@@ -108,10 +110,7 @@ impl<'a> Cursor<'a> {
         if let Some(b'.' | b'e' | b'E' | b'-' | b'+') = self.s.get(self.i) {
             return None;
         }
-        std::str::from_utf8(&self.s[start..self.i])
-            .ok()?
-            .parse()
-            .ok()
+        self.text.get(start..self.i)?.parse().ok()
     }
     fn values(&mut self) -> Option<Vec<f64>> {
         self.eat(b'[')?;
@@ -138,7 +137,12 @@ impl<'a> Cursor<'a> {
 }
 
 fn fast(data: &[u8]) -> Option<SampleBatch> {
-    let mut c = Cursor { s: data, i: 0 };
+    let text = std::str::from_utf8(data).ok()?;
+    let mut c = Cursor {
+        text,
+        s: text.as_bytes(),
+        i: 0,
+    };
     c.eat(b'{')?;
     let (mut t0, mut period, mut values) = (None, None, None);
     loop {
