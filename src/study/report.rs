@@ -94,6 +94,20 @@ fn e<E: std::fmt::Display>(err: E) -> String {
     err.to_string()
 }
 
+/// The series legend every figure draws: readable on white, framed, at `pos`.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    ch: &mut ChartContext<'a, DB, CT>,
+    pos: SeriesLabelPosition,
+) -> Res {
+    ch.configure_series_labels()
+        .label_font(label_style())
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(pos)
+        .draw()
+        .map_err(e)
+}
+
 /// Evenly spaced subset of at most `max` rows (every row if fewer).
 fn subset(rows: &[Row], max: usize) -> Vec<&Row> {
     let step = rows.len().div_ceil(max.max(1)).max(1);
@@ -306,13 +320,7 @@ fn fig_mean_daf_vs_span<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rows:
             .map(|s| Circle::new((s.0, s.1), 4, blue.filled())),
     )
     .map_err(e)?;
-    ch.configure_series_labels()
-        .label_font(label_style())
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(e)?;
+    legend(&mut ch, SeriesLabelPosition::UpperRight)?;
     root.present().map_err(e)
 }
 
@@ -379,13 +387,7 @@ fn fig_scatter_moving_means<DB: DrawingBackend>(
             .label(format!("moving mean, {s} m"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
-    ch.configure_series_labels()
-        .label_font(label_style())
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(e)?;
+    legend(&mut ch, SeriesLabelPosition::UpperRight)?;
     root.present().map_err(e)
 }
 
@@ -458,13 +460,7 @@ fn fig_daf_vs_accel<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rows: &[R
         "least squares: DAF = {c0:.3} + {c1:.3}·acc, r = {r:.2}"
     ))
     .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
-    ch.configure_series_labels()
-        .label_font(label_style())
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(e)?;
+    legend(&mut ch, SeriesLabelPosition::UpperLeft)?;
     root.present().map_err(e)
 }
 
