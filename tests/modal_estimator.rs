@@ -209,25 +209,13 @@ fn crossing_dynamic_moment_vs_first_mode_estimate() {
     assert!(worst_daf_err < 0.012, "{worst_daf_err}");
 }
 
-fn daf_cli(args: &[&str]) -> (i32, String, String) {
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_daf"))
-        .args(args)
-        .output()
-        .expect("run daf");
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
-
 #[test]
 fn validate_compares_every_estimator_on_a_bridge_family_and_events_name_it() {
     // One BD7 per composite bridge (7), every estimator row matched 7 times; the recording
     // of one bridge replayed with the modal estimator records `"estimator":"modal"`.
     let d = tempfile::tempdir().unwrap();
     let rec = d.path().join("v.mcap");
-    let (c, out, e) = daf_cli(&[
+    let (c, out, e) = super::study::daf(&[
         "validate",
         "--vehicles",
         "7",
@@ -254,7 +242,7 @@ fn validate_compares_every_estimator_on_a_bridge_family_and_events_name_it() {
     let one = d.path().join("v-composite-30m.mcap");
     let cfg = d.path().join("modal.toml");
     std::fs::write(&cfg, "[estimator]\nkind = \"modal\"\n").unwrap();
-    let (c, out, e) = daf_cli(&[
+    let (c, out, e) = super::study::daf(&[
         "replay",
         one.to_str().unwrap(),
         "--config",
@@ -271,7 +259,7 @@ fn validate_compares_every_estimator_on_a_bridge_family_and_events_name_it() {
     assert!((ev["dynamic_moment_nm"].as_f64().unwrap() - want).abs() < 1e-6 * want.abs() + 1e-6);
     // A family file with a stray key is refused, naming the file and the key.
     std::fs::write(&cfg, "colour = 1\n[[bridge]]\nspan_m = 20.0\n").unwrap();
-    let (c, _, e) = daf_cli(&[
+    let (c, _, e) = super::study::daf(&[
         "validate",
         "--vehicles",
         "1",

@@ -2,24 +2,7 @@
 //! stated size), an index.html that shows every figure, and tables equal to what the fit
 //! computes and `daf fit` prints.
 
-use std::path::Path;
-use std::process::Command;
-
-fn daf(args: &[&str]) -> (i32, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_daf"))
-        .args(args)
-        .output()
-        .expect("run daf");
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use super::study::{daf, s};
 
 /// Figures the report must hold (thesis figure), with their pixel size and the least number
 /// of data marks (circles) each must draw for a study of `n` crossings over `spans` bridges.

@@ -4,7 +4,9 @@
 use std::path::Path;
 use std::process::Command;
 
-fn daf(args: &[&str]) -> (i32, String, String) {
+/// `daf ARGS`: exit code, stdout, stderr (shared by the study, report and modal-estimator
+/// tests).
+pub(crate) fn daf(args: &[&str]) -> (i32, String, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_daf"))
         .args(args)
         .output()
@@ -16,7 +18,8 @@ fn daf(args: &[&str]) -> (i32, String, String) {
     )
 }
 
-fn s(p: &Path) -> &str {
+/// A path as `&str` for an argument list.
+pub(crate) fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
