@@ -153,7 +153,7 @@ pub enum RecordingError {
         source: std::io::Error,
     },
     /// The MCAP library refused a write.
-    #[error("{}: MCAP write failed while {action}: {source}", file.display())]
+    #[error("{}: MCAP write failed while {action}: {}", file.display(), with_causes(source))]
     Write {
         file: PathBuf,
         action: String,
@@ -329,6 +329,22 @@ pub enum RecordingError {
         sample: u64,
         value: f32,
     },
+}
+
+/// `e` and its causes, `outer: inner: ...` (the MCAP library's I/O error says only "I/O
+/// error" and keeps the OS reason, e.g. "No space left on device", as its source).
+fn with_causes(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let t = c.to_string();
+        if !s.contains(&t) {
+            s.push_str(": ");
+            s.push_str(&t);
+        }
+        cause = c.source();
+    }
+    s
 }
 
 #[cfg(test)]

@@ -10,8 +10,55 @@ use crate::signal::{keys, BridgeInfo, Channel, SampleBatch};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+
+/// The file under a [`RecordingWriter`]: after the first failed write (a full disk) it
+/// refuses every further write, so nothing — not even the MCAP library's `Drop`, which
+/// finishes the file — appends to a file whose tail is already damaged. The messages
+/// flushed before the failure stay readable by a streaming reader.
+struct Latched {
+    file: File,
+    failed: bool,
+}
+
+impl Latched {
+    fn check(&self) -> std::io::Result<()> {
+        if self.failed {
+            Err(std::io::Error::other(
+                "an earlier write to this file failed; it takes no more",
+            ))
+        } else {
+            Ok(())
+        }
+    }
+
+    fn latch<T>(&mut self, r: std::io::Result<T>) -> std::io::Result<T> {
+        if r.is_err() {
+            self.failed = true;
+        }
+        r
+    }
+}
+
+impl Write for Latched {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.check()?;
+        let r = self.file.write(buf);
+        self.latch(r)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.check()?;
+        let r = self.file.flush();
+        self.latch(r)
+    }
+}
+
+impl Seek for Latched {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.file.seek(pos)
+    }
+}
 
 /// Start of the MCAP header `library` of files written here: the reader checks such files
 /// more strictly (per-channel sequence numbers count up from 0 without gaps).
@@ -74,7 +121,7 @@ struct Entry {
 /// Writes one recording. Same calls in the same order give byte-identical files.
 pub struct RecordingWriter {
     path: PathBuf,
-    writer: mcap::Writer<BufWriter<File>>,
+    writer: mcap::Writer<BufWriter<Latched>>,
     channels: BTreeMap<u16, Entry>,
     messages: u64,
 }
@@ -132,7 +179,10 @@ impl RecordingWriter {
                 env!("CARGO_PKG_VERSION"),
                 mcap::LIBRARY_IDENTIFIER
             ))
-            .create(BufWriter::new(file))
+            .create(BufWriter::new(Latched {
+                file,
+                failed: false,
+            }))
             .map_err(|e| write_err("writing the header", e))?;
         writer
             .write_metadata(&mcap::records::Metadata {
@@ -419,6 +469,16 @@ impl RecordingWriter {
 
     /// Writes the last chunk, the summary section and the footer, and flushes the file.
     pub fn finish(self) -> Result<WrittenSummary, RecordingError> {
+        self.finish_inner(false)
+    }
+
+    /// [`Self::finish`], then `fsync`s the file: it is on the disk, not only in the page
+    /// cache, when this returns (results files of the live agent).
+    pub fn finish_synced(self) -> Result<WrittenSummary, RecordingError> {
+        self.finish_inner(true)
+    }
+
+    fn finish_inner(self, sync: bool) -> Result<WrittenSummary, RecordingError> {
         let RecordingWriter {
             path,
             mut writer,
@@ -430,7 +490,7 @@ impl RecordingWriter {
             action: "finishing the file (summary and footer)".into(),
             source,
         })?;
-        writer
+        let latched = writer
             .into_inner()
             .into_inner()
             .map_err(|e| RecordingError::Io {
@@ -438,6 +498,16 @@ impl RecordingWriter {
                 action: "flush the recording",
                 source: e.into_error(),
             })?;
+        if sync {
+            latched
+                .file
+                .sync_all()
+                .map_err(|source| RecordingError::Io {
+                    file: path.clone(),
+                    action: "fsync the recording",
+                    source,
+                })?;
+        }
         Ok(WrittenSummary {
             messages,
             chunks: summary.chunk_indexes.len() as u32,
