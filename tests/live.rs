@@ -117,6 +117,13 @@ impl Live {
 
     /// With extra `daf simulate` arguments and extra agent configuration.
     fn start_with(sim: &[&str], extra_cfg: &str, vehicles: u32, seed: u64) -> Live {
+        let mut live = Live::prepare(sim, extra_cfg, vehicles, seed);
+        live.spawn();
+        live
+    }
+
+    /// The recording and `live.toml` of [`Self::start_with`], no agent started yet.
+    fn prepare(sim: &[&str], extra_cfg: &str, vehicles: u32, seed: u64) -> Live {
         let dir = tempfile::tempdir().unwrap();
         let rec = dir.path().join("bd7.mcap");
         let o = Command::new(BIN)
@@ -147,15 +154,13 @@ impl Live {
         let extra_cfg = extra_cfg.replace("{dir}", dir.path().to_str().unwrap());
         let text = std::fs::read_to_string(&cfg).unwrap() + &extra_cfg;
         std::fs::write(&cfg, text).unwrap();
-        let mut live = Live {
+        Live {
             agent: Agent(None),
             dir,
             rec,
             bridge,
             port,
-        };
-        live.spawn();
-        live
+        }
     }
 
     /// Starts `daf run` on `dir/live.toml` (again, after a kill).
@@ -674,4 +679,305 @@ fn live_soak_one_hour_at_60x_real_time() {
     );
     let (exit, err) = live.stop();
     assert_eq!(exit.code(), Some(0), "{err}");
+}
+
+/// Whether this machine lets a test mount a private tmpfs (`unshare -rm`: root, or
+/// unprivileged user namespaces). Fails loudly without, unless `DAF_SKIP_MOUNT=1`.
+fn mount_ns_ready() -> bool {
+    let ok = Command::new("unshare")
+        .args([
+            "-rm",
+            "sh",
+            "-c",
+            "d=$(mktemp -d) && mount -t tmpfs -o size=64k t \"$d\" && umount \"$d\"; r=$?; rmdir \"$d\"; exit $r",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        if std::env::var("DAF_SKIP_MOUNT").as_deref() == Ok("1") {
+            eprintln!("SKIPPED: cannot mount a private tmpfs with unshare -rm (DAF_SKIP_MOUNT=1)");
+            return false;
+        }
+        panic!(
+            "this test mounts a small private tmpfs with `unshare -rm` (util-linux; root or user \
+             namespaces); set DAF_SKIP_MOUNT=1 to skip it"
+        );
+    }
+    true
+}
+
+/// The replayed events of `rec` (JSON lines of `daf replay`).
+fn replay_events(rec: &Path) -> Vec<serde_json::Value> {
+    let o = Command::new(BIN)
+        .args(["replay", "--format", "jsonl"])
+        .arg(rec)
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v["type"] == "event")
+        .collect()
+}
+
+/// The times halfway between event `k` and `k + 1` of `events`, for the cuts after `ks`.
+fn cuts(events: &[serde_json::Value], ks: &[usize]) -> Vec<String> {
+    let t = |k: usize, f: &str| events[k][f].as_u64().unwrap();
+    ks.iter()
+        .map(|&k| {
+            assert!(
+                t(k, "end_time_ns") + 1_000_000_000 < t(k + 1, "start_time_ns"),
+                "no quiet gap after event {k}"
+            );
+            ((t(k, "end_time_ns") + t(k + 1, "start_time_ns")) / 2).to_string()
+        })
+        .collect()
+}
+
+fn ids_of(s: &serde_json::Value) -> Vec<u64> {
+    let mut ids: Vec<u64> = s["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["event_id"].as_u64().unwrap())
+        .collect();
+    ids.sort_unstable();
+    ids
+}
+
+/// Issue 6: the data directory (journal and rotating results MCAPs) fills up mid-stream.
+/// The agent runs in a private mount namespace on a 1 MiB tmpfs that the test fills
+/// through `/proc/PID/root`. While it is full: exactly one fault alert for the results and
+/// one for the journal, every vehicle still published (ingestion goes on), the held
+/// records in the status. When space returns: everything is written, in every closed file,
+/// each event once, every closed file valid for the Python reader, no `.part` left.
+#[test]
+fn live_results_directory_full_alerts_keeps_ingesting_and_catches_up() {
+    if !python_ready() || !mount_ns_ready() {
+        return;
+    }
+    let scen_dir = tempfile::tempdir().unwrap();
+    let scen = scen_dir.path().join("gaps.toml");
+    std::fs::write(&scen, "gap_s = 20.0\ngap_jitter_s = 0.0\n").unwrap();
+    let live = Live::prepare(
+        &["--fleet", "bd7", "--scenario", scen.to_str().unwrap()],
+        "\n[journal]\ndir = \"{dir}/data/journal\"\n\n[results]\ndir = \"{dir}/data/results\"\nmax_bytes = 16384\n",
+        12,
+        21,
+    );
+    let events = replay_events(&live.rec);
+    assert_eq!(events.len(), 12);
+    // Vehicles 1–2 with space, 3–10 with the disk full, 11–12 after space returns. Eight
+    // vehicles while full: more than the last pages' slack of the journal and the results
+    // file can take, so both see the disk refuse.
+    let c = cuts(&events, &[1, 9]);
+    let d = live.dir.path();
+    let (data, copied) = (d.join("data"), d.join("copied"));
+    std::fs::create_dir_all(&data).unwrap();
+    std::fs::create_dir_all(&copied).unwrap();
+    // sh mounts the tmpfs on `data` (only it and its children see it), runs the agent, and
+    // copies the data directory out when it has exited.
+    let script = "mount -t tmpfs -o size=1m daf-test \"$1\" || exit 97\n\
+                  \"$2\" --log info run --format jsonl --config \"$3\" --output \"$4\"\n\
+                  st=$?\ncp -a \"$1\"/. \"$5\"/\nexit $st\n";
+    let log = d.join("agent.log");
+    let mut sh = Command::new("unshare")
+        .args(["-rm", "sh", "-c", script, "sh"])
+        .arg(&data)
+        .arg(BIN)
+        .arg(d.join("live.toml"))
+        .arg(d.join("events.jsonl"))
+        .arg(&copied)
+        .current_dir(ROOT)
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    let shell_pid = sh.id();
+    let t0 = Instant::now();
+    while TcpStream::connect(("127.0.0.1", live.port)).is_err() {
+        if let Some(st) = sh.try_wait().unwrap() {
+            panic!(
+                "agent exited early ({st}):\n{}",
+                std::fs::read_to_string(&log).unwrap_or_default()
+            );
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "agent not listening"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let mut shell = Agent(Some(sh));
+    let agent_pid: u32 =
+        std::fs::read_to_string(format!("/proc/{shell_pid}/task/{shell_pid}/children"))
+            .unwrap()
+            .split_whitespace()
+            .next()
+            .expect("the agent is the shell's child")
+            .parse()
+            .unwrap();
+    // The agent's view of `data`: the tmpfs.
+    let inside = PathBuf::from(format!("/proc/{agent_pid}/root{}", data.display()));
+    assert!(
+        inside.join("journal").is_dir(),
+        "the journal is on the tmpfs"
+    );
+    assert!(
+        !data.join("journal").exists(),
+        "the tmpfs is private to the agent"
+    );
+
+    // 1. Space.
+    let s1 = live.python(&["--speed", "50", "--until-ns", &c[0], "--expect", "2"]);
+    assert_eq!(ids_of(&s1), vec![1, 2], "{s1:#}");
+    assert_eq!(s1["status"]["results"]["held"].as_u64(), Some(0), "{s1:#}");
+
+    // 2. Full: fill the tmpfs to the last byte.
+    {
+        use std::io::Write;
+        let mut f = std::fs::File::create(inside.join("filler")).unwrap();
+        let block = vec![0xa5u8; 64 << 10];
+        let err = loop {
+            if let Err(e) = f.write_all(&block) {
+                break e;
+            }
+        };
+        assert_eq!(err.raw_os_error(), Some(28), "ENOSPC expected: {err}");
+    }
+    let s2 = live.python(&[
+        "--speed",
+        "50",
+        "--from-ns",
+        &c[0],
+        "--until-ns",
+        &c[1],
+        "--expect",
+        "8",
+        "--expect-alerts",
+        "2",
+    ]);
+    assert_eq!(
+        ids_of(&s2),
+        (3..=10).collect::<Vec<_>>(),
+        "ingestion goes on: {s2:#}"
+    );
+    let faults: Vec<String> = s2["alerts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|a| a["kind"] == "fault")
+        .map(|a| a["message"].as_str().unwrap().to_string())
+        .collect();
+    let count = |p: &str| faults.iter().filter(|m| m.starts_with(p)).count();
+    assert_eq!(
+        (count("results"), count("journal")),
+        (1, 1),
+        "one alert each for the results and the journal: {faults:#?}"
+    );
+    assert!(
+        faults.iter().all(|m| m.contains("No space left on device")),
+        "{faults:#?}"
+    );
+    let st2 = &s2["status"];
+    assert!(st2["results"]["held"].as_u64().unwrap() > 0, "{st2:#}");
+    assert!(st2["results"]["last_error"].is_string(), "{st2:#}");
+    // Events the journal could not take but that reached a subscriber need no keeping
+    // (the journal is for undelivered events; the results directory is the archive).
+    assert_eq!(st2["journal"]["undelivered"].as_u64(), Some(0), "{st2:#}");
+
+    // 3. Space returns: held records are written (on the next record or tick).
+    std::fs::remove_file(inside.join("filler")).unwrap();
+    let s3 = live.python(&["--speed", "50", "--from-ns", &c[1], "--expect", "2"]);
+    assert_eq!(ids_of(&s3), vec![11, 12], "{s3:#}");
+    let st3 = &s3["status"];
+    assert_eq!(
+        st3["results"]["held"].as_u64(),
+        Some(0),
+        "caught up: {st3:#}"
+    );
+    assert!(st3["results"]["last_error"].is_null(), "{st3:#}");
+    assert_eq!(st3["results"]["dropped_held"].as_u64(), Some(0), "{st3:#}");
+    assert_eq!(st3["journal"]["unwritten"].as_u64(), Some(0), "{st3:#}");
+    assert_eq!(
+        st3["journal"]["dropped_unwritten"].as_u64(),
+        Some(0),
+        "{st3:#}"
+    );
+
+    // SIGINT to the agent; the shell copies the tmpfs out and exits with its code.
+    let st = Command::new("kill")
+        .args(["-INT", &agent_pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let exit = wait_exit(shell.0.as_mut().unwrap(), Duration::from_secs(20));
+    shell.0 = None;
+    let log_text = std::fs::read_to_string(&log).unwrap_or_default();
+    assert_eq!(exit.code(), Some(0), "{log_text}");
+
+    // Every closed file is valid; nothing half-written is left; each event once.
+    let results = copied.join("results");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&results)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert!(
+        files
+            .iter()
+            .all(|p| p.extension().is_some_and(|x| x == "mcap")),
+        "only closed files: {files:?}"
+    );
+    assert!(
+        files.len() >= 2,
+        "the abandoned file and the one after it: {files:?}"
+    );
+    let check = Command::new("python3")
+        .arg("tests/python/check_mcap.py")
+        .args(&files)
+        .current_dir(ROOT)
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&check.stdout),
+        String::from_utf8_lossy(&check.stderr)
+    );
+    let (mut ids, mut fault_alerts) = (Vec::new(), 0);
+    for f in &files {
+        for item in RecordingReader::open(f).unwrap() {
+            let item = item.unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            if let Payload::Json(v) = item.payload {
+                if item.topic.ends_with("/daf/events") {
+                    ids.push(v["event_id"].as_u64().unwrap());
+                } else if v["kind"] == "fault" {
+                    fault_alerts += 1;
+                }
+            }
+        }
+    }
+    assert_eq!(
+        ids,
+        (1..=12).collect::<Vec<_>>(),
+        "each event once, in order"
+    );
+    assert_eq!(fault_alerts, 2, "the outage's alerts are on file too");
+    let jids = journal_ids(&copied.join("journal/events.journal"));
+    let mut unique = jids.clone();
+    unique.sort_unstable();
+    unique.dedup();
+    assert_eq!(
+        unique.len(),
+        jids.len(),
+        "no event twice in the journal: {jids:?}"
+    );
+    assert!(jids.iter().all(|id| (1..=12).contains(id)), "{jids:?}");
+    assert!(
+        jids.starts_with(&[1, 2]),
+        "written while there was space: {jids:?}"
+    );
 }

@@ -37,6 +37,8 @@ pub struct AgentConfig {
     pub health: crate::agent::health::HealthConfig,
     /// The live agent's event journal ([`crate::agent::journal`]; unset: none).
     pub journal: crate::agent::journal::JournalConfig,
+    /// The live agent's rotating results directory ([`crate::agent::results`]; unset: none).
+    pub results: crate::agent::results::ResultsConfig,
     /// Signatures per vehicle class, chosen by `bridge/{id}/vehicles` (`agent::vehicles`).
     pub vehicles: super::vehicles::VehiclesConfig,
     /// fn and damping from each vehicle's free-vibration tail, tracked fn, drift alerts.
@@ -829,6 +831,7 @@ impl AgentConfig {
             }
         }
         c.0.extend(self.health.validate());
+        c.0.extend(self.results.validate());
 
         c.0.extend(self.vehicles.validate());
         c.0.extend(self.modal.validate());

@@ -46,6 +46,7 @@
 use super::config::{AgentConfig, ConfigError, ZenohConfig};
 use super::journal::{Journal, JournalError};
 use super::pipeline::{Counters, Pipeline, PipelineError};
+use super::results::{Record, ResultsDir, ResultsError, ResultsStatus};
 use super::sink::{Sink, SinkError};
 use crate::signal::{
     keys, Alert, AlertKind, BridgeInfo, Channel, Event, SampleBatch, VehicleRecord,
@@ -97,6 +98,9 @@ pub enum LiveError {
     /// The journal cannot be opened.
     #[error(transparent)]
     Journal(#[from] JournalError),
+    /// The results directory cannot be opened.
+    #[error(transparent)]
+    Results(#[from] ResultsError),
 }
 
 fn zerr(action: impl Into<String>) -> impl FnOnce(zenoh::Error) -> LiveError {
@@ -527,6 +531,8 @@ pub struct Status {
     pub health: Vec<crate::agent::health::ActiveCondition>,
     /// The event journal, when configured.
     pub journal: Option<JournalStatus>,
+    /// The rotating results directory, when configured.
+    pub results: Option<ResultsStatus>,
     /// Whether a subscriber matches `bridge/{id}/daf/events` now.
     pub events_subscribed: bool,
     /// DAF above which an event is an alert.
@@ -638,6 +644,9 @@ struct Agent<'s> {
     /// The journal is refusing writes (one alert per outage).
     journal_failing: bool,
     republished: u64,
+    results: Option<ResultsDir>,
+    /// The results directory is refusing writes (one alert per outage).
+    results_failing: bool,
 }
 
 impl Agent<'_> {
@@ -704,6 +713,47 @@ impl Agent<'_> {
                 tracing::info!("journal writable again: every held event written");
             }
             Err(e) => tracing::debug!(error = %e, "journal still refusing writes"),
+        }
+    }
+
+    /// Writes `r` to the results directory (when configured). The message of a fault alert
+    /// when this write starts an outage (the caller publishes it; one per outage).
+    fn results_write(&mut self, r: Record) -> Option<String> {
+        let res = self.results.as_mut()?.write(r);
+        self.results_outage(res)
+    }
+
+    fn results_outage(&mut self, res: Result<(), ResultsError>) -> Option<String> {
+        match res {
+            Ok(()) => {
+                if self.results_failing && self.results.as_ref().is_some_and(|r| r.held() == 0) {
+                    self.results_failing = false;
+                }
+                None
+            }
+            Err(e) if !self.results_failing => {
+                self.results_failing = true;
+                let msg = format!(
+                    "{e}; results are held in memory (up to the limit) and written when the disk takes them; ingestion goes on"
+                );
+                tracing::error!("{msg}");
+                Some(msg)
+            }
+            Err(e) => {
+                tracing::debug!(error = %e, "results directory still refusing writes");
+                None
+            }
+        }
+    }
+
+    /// The periodic retry and age rotation of the results directory.
+    async fn results_tick(&mut self) {
+        let Some(r) = self.results.as_mut() else {
+            return;
+        };
+        let res = r.tick();
+        if let Some(msg) = self.results_outage(res) {
+            self.fault_alert(msg).await;
         }
     }
 
@@ -780,13 +830,28 @@ impl Agent<'_> {
             daf: e.daf,
         });
         self.each_sink(|s| s.event(&e));
+        if let Some(msg) = self.results_write(Record::Event(Box::new(e.clone()))) {
+            self.fault_alert(msg).await;
+        }
         if let Some(a) = self.pipeline.alert_for(&e) {
             self.alert(a).await;
         }
     }
 
     async fn alert(&mut self, a: Alert) {
-        match serde_json::to_vec(&a) {
+        self.emit_alert(&a).await;
+        if let Some(msg) = self.results_write(Record::Alert(Box::new(a))) {
+            // The results directory has just started refusing writes: one alert says so
+            // (and is held with the rest).
+            let fault = self.fault(msg);
+            self.emit_alert(&fault).await;
+            let _ = self.results_write(Record::Alert(Box::new(fault)));
+        }
+    }
+
+    /// Publishes `a` and gives it to the local sinks.
+    async fn emit_alert(&mut self, a: &Alert) {
+        match serde_json::to_vec(a) {
             Ok(json) => match self.alerts_pub.put(json).await {
                 Ok(()) => self.alerts += 1,
                 Err(err) => {
@@ -796,7 +861,7 @@ impl Agent<'_> {
             },
             Err(err) => tracing::error!(error = %err, "alert does not serialise"),
         }
-        self.each_sink(|s| s.alert(&a));
+        self.each_sink(|s| s.alert(a));
     }
 
     fn each_sink(&mut self, mut f: impl FnMut(&mut Box<dyn Sink>) -> Result<(), SinkError>) {
@@ -865,14 +930,14 @@ impl Agent<'_> {
     }
 
     /// A `fault` alert, stamped with the newest sample time.
-    async fn fault_alert(&mut self, msg: String) {
+    fn fault(&self, msg: String) -> Alert {
         let time_ns = self
             .health
             .iter()
             .filter_map(|h| h.last_sample_ns)
             .max()
             .unwrap_or(0);
-        self.alert(Alert {
+        Alert {
             bridge: self.bridge_id(),
             time_ns,
             kind: AlertKind::Fault,
@@ -880,8 +945,13 @@ impl Agent<'_> {
             daf: None,
             threshold_daf: None,
             message: msg,
-        })
-        .await;
+        }
+    }
+
+    /// Publishes a `fault` alert.
+    async fn fault_alert(&mut self, msg: String) {
+        let a = self.fault(msg);
+        self.alert(a).await;
     }
 
     fn status(&mut self, state: &'static str) -> Status {
@@ -933,6 +1003,7 @@ impl Agent<'_> {
                 dropped_unwritten: j.dropped_unwritten(),
                 republished: self.republished,
             }),
+            results: self.results.as_ref().map(|r| r.status()),
             events_subscribed: self.matching,
             alert_threshold_daf: self.pipeline.alert_threshold_daf(),
             vehicle_records: self.vehicle_intake.counts(),
@@ -986,6 +1057,19 @@ pub async fn run(
             );
             cfg.pipeline.first_event_id = cfg.pipeline.first_event_id.max(j.next_event_id());
             Some(j)
+        }
+        None => None,
+    };
+    let results = match &cfg.results.dir {
+        Some(dir) => {
+            let (r, rec) = ResultsDir::open(dir, &cfg.results, &bridge)?;
+            tracing::info!(
+                dir = %dir.display(),
+                recovered_files = rec.files,
+                recovered_records = rec.records,
+                "results directory opened"
+            );
+            Some(r)
         }
         None => None,
     };
@@ -1104,6 +1188,8 @@ pub async fn run(
         matching,
         journal_failing: false,
         republished: 0,
+        results,
+        results_failing: false,
     };
     if agent.matching {
         agent.republish().await;
@@ -1147,6 +1233,7 @@ pub async fn run(
             },
             _ = tick.tick() => {
                 agent.journal_retry().await;
+                agent.results_tick().await;
                 agent.check_faults().await;
                 agent.pipeline.tick(now_ns());
                 agent.health_alerts().await;
@@ -1183,6 +1270,12 @@ pub async fn run(
     agent.check_faults().await;
     while let Ok(Some(q)) = status_q.try_recv() {
         agent.answer(q, "stopping").await;
+    }
+    if let Some(r) = agent.results.take() {
+        if let Err(e) = r.finish() {
+            tracing::error!(error = %e, "results directory");
+            agent.faults.push(e.to_string());
+        }
     }
     let outcome = LiveOutcome {
         events: agent.events,

@@ -36,6 +36,7 @@ pub mod modal;
 pub mod notify;
 pub mod pipeline;
 pub mod replay;
+pub mod results;
 pub mod secrets;
 pub mod sink;
 pub mod vehicles;

@@ -115,6 +115,8 @@ pub fn run(args: Args) -> Result<(), Failure> {
         Err(e @ LiveError::Sink(_)) => return Err(Failure::internal(e)),
         // The journal directory cannot be created, read or written: nothing was run.
         Err(e @ LiveError::Journal(_)) => return Err(Failure::config(e)),
+        // Likewise the results directory.
+        Err(e @ LiveError::Results(_)) => return Err(Failure::config(e)),
     };
     if let Some(e) = finish_err {
         return Err(Failure::input(anyhow::anyhow!("writing results: {e}")));
