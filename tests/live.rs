@@ -981,3 +981,122 @@ fn live_results_directory_full_alerts_keeps_ingesting_and_catches_up() {
         "written while there was space: {jids:?}"
     );
 }
+
+/// A `subscribe_events.py` process: a Zenoh subscriber that can be killed at any moment.
+struct Subscriber {
+    child: Option<Child>,
+    out: PathBuf,
+}
+
+impl Subscriber {
+    fn start(live: &Live, name: &str) -> Subscriber {
+        let out = live.dir.path().join(format!("{name}.jsonl"));
+        let child = Command::new("python3")
+            .arg("tests/python/subscribe_events.py")
+            .arg("--endpoint")
+            .arg(format!("tcp/127.0.0.1:{}", live.port))
+            .args(["--bridge", &live.bridge.id, "--timeout", "120", "--out"])
+            .arg(&out)
+            .current_dir(ROOT)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut s = Subscriber {
+            child: Some(child),
+            out,
+        };
+        let t0 = Instant::now();
+        while !std::fs::read_to_string(&s.out).is_ok_and(|t| t.contains("\"ready\"")) {
+            if let Some(st) = s.child.as_mut().unwrap().try_wait().unwrap() {
+                panic!("subscriber {name} exited early: {st}");
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(20),
+                "subscriber {name} not ready"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        s
+    }
+
+    /// Event ids received so far, in arrival order.
+    fn ids(&self) -> Vec<u64> {
+        std::fs::read_to_string(&self.out)
+            .unwrap_or_default()
+            .lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .filter_map(|v| v["event"]["event_id"].as_u64())
+            .collect()
+    }
+
+    fn kill9(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            c.kill().unwrap();
+            c.wait().unwrap();
+        }
+    }
+}
+
+impl Drop for Subscriber {
+    fn drop(&mut self) {
+        self.kill9();
+    }
+}
+
+/// Issue 6: the subscribing Zenoh peer is killed (`kill -9`) mid-stream and started again
+/// while the sensors go on publishing. The events published while it was away are
+/// undelivered (no subscriber matched) and the ones it was sent just before it died are not
+/// trusted (the journal's redeliver window): all are published again when it is back. After
+/// de-duplication by `event_id`, every vehicle arrived exactly once; the restarted subscriber
+/// got the last event the dead one had again (the window at work).
+#[test]
+fn live_subscriber_killed_and_restarted_mid_stream_misses_nothing_after_dedup() {
+    if !python_ready() {
+        return;
+    }
+    let scen_dir = tempfile::tempdir().unwrap();
+    let scen = scen_dir.path().join("gaps.toml");
+    std::fs::write(&scen, "gap_s = 20.0\ngap_jitter_s = 0.0\n").unwrap();
+    let live = Live::start_with(
+        &["--fleet", "bd7", "--scenario", scen.to_str().unwrap()],
+        "\n[journal]\ndir = \"{dir}/journal\"\n",
+        12,
+        31,
+    );
+    let mut a = Subscriber::start(&live, "a");
+    let (status, a_ids, b_ids) = std::thread::scope(|scope| {
+        let publisher = scope.spawn(|| live.python(&["--speed", "12", "--no-subscribe"]));
+        let t0 = Instant::now();
+        while a.ids().len() < 3 {
+            assert!(t0.elapsed() < Duration::from_secs(60), "a: {:?}", a.ids());
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        a.kill9();
+        let a_ids = a.ids();
+        // Away for about two vehicles.
+        std::thread::sleep(Duration::from_secs(4));
+        let b = Subscriber::start(&live, "b");
+        let status = publisher.join().unwrap()["status"].clone();
+        let t0 = Instant::now();
+        while !b.ids().contains(&12) {
+            assert!(t0.elapsed() < Duration::from_secs(30), "b: {:?}", b.ids());
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        (status, a_ids, b.ids())
+    });
+    let mut all: Vec<u64> = a_ids.iter().chain(&b_ids).copied().collect();
+    all.sort_unstable();
+    all.dedup();
+    eprintln!("PEER RESTART: a received {a_ids:?}, b received {b_ids:?}");
+    assert_eq!(all, (1..=12).collect::<Vec<_>>(), "a {a_ids:?} b {b_ids:?}");
+    let last_a = *a_ids.last().unwrap();
+    assert!(
+        b_ids.contains(&last_a),
+        "the dead subscriber's last event {last_a} came again: b {b_ids:?}"
+    );
+    assert!(
+        status["journal"]["republished"].as_u64().unwrap() > 0,
+        "{status:#}"
+    );
+}

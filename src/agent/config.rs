@@ -831,6 +831,7 @@ impl AgentConfig {
             }
         }
         c.0.extend(self.health.validate());
+        c.0.extend(self.journal.validate());
         c.0.extend(self.results.validate());
 
         c.0.extend(self.vehicles.validate());

@@ -7,6 +7,7 @@
 //! {"event":{...}}          an event, written and fsync'd before its publication
 //! {"delivered":17}         event 17 was published while a subscriber was matching
 //! {"next_event_id":42}     written by compaction, so ids go on after old lines are dropped
+//! {"redeliver":17}         event 17 is undelivered again (its subscriber went away, below)
 //! ```
 //!
 //! - **Recovery.** [`Journal::open`] reads the file back: events without a `delivered` line
@@ -15,6 +16,13 @@
 //!   restarts. A last line torn by `kill -9` or a power cut (no newline at the end) is cut
 //!   off, with a warning; a damaged line in the middle is reported by file and line and
 //!   skipped, and everything else is kept.
+//! - **A subscriber that goes away.** "Delivered" means a subscriber matched when the event
+//!   was put; a subscriber that dies (`kill -9`, a power cut, a lost link) may not have
+//!   taken the last events in, and Zenoh only notices a silent loss after the session lease
+//!   (10 s by default). So when the last subscriber goes away, the events delivered in the
+//!   `redeliver_window_s` before (default 12 s) become undelivered again
+//!   ([`Journal::redeliver_recent`]) and are published again with the rest when a
+//!   subscriber returns: at-least-once, subscribers de-duplicate by `event_id`.
 //! - **Compaction** (rotation): when the file passes `max_bytes`, it is rewritten with only
 //!   the undelivered events and the `next_event_id` line, to a temporary file that is
 //!   fsync'd and renamed over the old one — at every instant one complete journal exists.
@@ -38,6 +46,9 @@ pub const FILE_NAME: &str = "events.journal";
 pub const DEFAULT_MAX_BYTES: u64 = 16 << 20;
 /// Default number of events kept in memory while the disk refuses them.
 pub const DEFAULT_MAX_UNWRITTEN: usize = 100_000;
+/// Default window before a subscriber's loss whose deliveries are not trusted, s (Zenoh's
+/// default session lease, 10 s, and a margin).
+pub const DEFAULT_REDELIVER_WINDOW_S: f64 = 12.0;
 
 /// `[journal]`: where the live agent keeps its events (unset: no journal).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -49,6 +60,34 @@ pub struct JournalConfig {
     pub max_bytes: Option<u64>,
     /// Events held in memory while the disk refuses them (default 100 000).
     pub max_unwritten: Option<usize>,
+    /// When the last subscriber goes away, events delivered this long before become
+    /// undelivered again, s (default 12; 0: trust every delivery).
+    pub redeliver_window_s: Option<f64>,
+}
+
+impl JournalConfig {
+    /// Range errors of the `[journal]` values.
+    pub fn validate(&self) -> Vec<super::config::ConfigError> {
+        let mut errs = Vec::new();
+        if let Some(w) = self
+            .redeliver_window_s
+            .filter(|w| !(w.is_finite() && *w >= 0.0))
+        {
+            errs.push(super::config::ConfigError::OutOfRange {
+                key: "journal.redeliver_window_s".into(),
+                allowed: ">= 0 (seconds)".into(),
+                got: w.to_string(),
+            });
+        }
+        if self.max_unwritten == Some(0) {
+            errs.push(super::config::ConfigError::OutOfRange {
+                key: "journal.max_unwritten".into(),
+                allowed: ">= 1".into(),
+                got: "0".into(),
+            });
+        }
+        errs
+    }
 }
 
 /// A journal that cannot be used.
@@ -72,6 +111,7 @@ enum Line {
     Event { event: Box<Event> },
     Delivered { delivered: u64 },
     Next { next_event_id: u64 },
+    Redeliver { redeliver: u64 },
 }
 
 /// What [`Journal::open`] found.
@@ -101,6 +141,9 @@ pub struct Journal {
     undelivered: BTreeMap<u64, Event>,
     unwritten: VecDeque<Event>,
     dropped_unwritten: u64,
+    redeliver_window: std::time::Duration,
+    /// Events delivered within the window, oldest first, with the instant of delivery.
+    recent: VecDeque<(std::time::Instant, Event)>,
 }
 
 fn io<'a>(
@@ -127,6 +170,8 @@ impl Journal {
             .map_err(io(&path, "open"))?;
         let mut rec = Recovery::default();
         let mut undelivered = BTreeMap::new();
+        // Delivered events, for a later `redeliver` line (read-back only).
+        let mut delivered: BTreeMap<u64, Event> = BTreeMap::new();
         let mut next = 0u64;
         let mut good_end = 0u64;
         {
@@ -154,8 +199,15 @@ impl Journal {
                         next = next.max(event.event_id.saturating_add(1));
                         undelivered.insert(event.event_id, *event);
                     }
-                    Ok(Line::Delivered { delivered }) => {
-                        undelivered.remove(&delivered);
+                    Ok(Line::Delivered { delivered: id }) => {
+                        if let Some(e) = undelivered.remove(&id) {
+                            delivered.insert(id, e);
+                        }
+                    }
+                    Ok(Line::Redeliver { redeliver: id }) => {
+                        if let Some(e) = delivered.remove(&id) {
+                            undelivered.insert(id, e);
+                        }
                     }
                     Ok(Line::Next { next_event_id }) => next = next.max(next_event_id),
                     Err(e) => rec
@@ -184,6 +236,12 @@ impl Journal {
             undelivered,
             unwritten: VecDeque::new(),
             dropped_unwritten: 0,
+            redeliver_window: std::time::Duration::from_secs_f64(
+                cfg.redeliver_window_s
+                    .unwrap_or(DEFAULT_REDELIVER_WINDOW_S)
+                    .clamp(0.0, 1e9),
+            ),
+            recent: VecDeque::new(),
         };
         if j.bytes > j.max_bytes {
             j.compact()?;
@@ -284,12 +342,23 @@ impl Journal {
     /// Marks `event_id` delivered (not fsync'd: losing the mark only means one more
     /// republication).
     pub fn delivered(&mut self, event_id: u64) -> Result<(), JournalError> {
-        if self.undelivered.remove(&event_id).is_none() {
+        let now = std::time::Instant::now();
+        while self
+            .recent
+            .front()
+            .is_some_and(|(t, _)| now.duration_since(*t) > self.redeliver_window)
+        {
+            self.recent.pop_front();
+        }
+        let Some(e) = self.undelivered.remove(&event_id) else {
             if let Some(k) = self.unwritten.iter().position(|e| e.event_id == event_id) {
                 // Published before it reached the disk: nothing left to keep.
                 self.unwritten.remove(k);
             }
             return Ok(());
+        };
+        if !self.redeliver_window.is_zero() {
+            self.recent.push_back((now, e));
         }
         self.write_line(
             &Line::Delivered {
@@ -298,6 +367,36 @@ impl Journal {
             false,
         )?;
         self.maybe_compact()
+    }
+
+    /// The last subscriber went away: the events delivered within the redeliver window are
+    /// undelivered again (a `redeliver` line each, so a restart keeps them). Returns how
+    /// many.
+    pub fn redeliver_recent(&mut self) -> Result<usize, JournalError> {
+        let now = std::time::Instant::now();
+        let window = self.redeliver_window;
+        let again: Vec<Event> = std::mem::take(&mut self.recent)
+            .into_iter()
+            .filter(|(t, _)| now.duration_since(*t) <= window)
+            .map(|(_, e)| e)
+            .collect();
+        let n = again.len();
+        let mut first_err = None;
+        for e in again {
+            let id = e.event_id;
+            self.undelivered.insert(id, e);
+            if let Err(err) = self.write_line(&Line::Redeliver { redeliver: id }, false) {
+                first_err.get_or_insert(err);
+            }
+        }
+        if let Some(e) = first_err {
+            // In memory they are undelivered all the same; only a restart would forget.
+            return Err(e);
+        }
+        if n > 0 {
+            self.maybe_compact()?;
+        }
+        Ok(n)
     }
 
     fn maybe_compact(&mut self) -> Result<(), JournalError> {
@@ -494,5 +593,45 @@ mod tests {
         drop(j);
         let (j, _) = Journal::open(dir.path(), &JournalConfig::default()).unwrap();
         assert_eq!(ids(&j), vec![0, 1, 2]);
+    }
+
+    #[test]
+    fn a_lost_subscriber_gets_its_last_window_again_even_after_a_restart() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = JournalConfig {
+            redeliver_window_s: Some(0.2),
+            ..JournalConfig::default()
+        };
+        let (mut j, _) = Journal::open(dir.path(), &cfg).unwrap();
+        for id in 0..2 {
+            j.append(&ev(id)).unwrap();
+            j.delivered(id).unwrap();
+        }
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        // 0 and 1 are older than the window; 2 and 3 were delivered just before the loss.
+        for id in 2..4 {
+            j.append(&ev(id)).unwrap();
+            j.delivered(id).unwrap();
+        }
+        assert!(ids(&j).is_empty());
+        assert_eq!(j.redeliver_recent().unwrap(), 2);
+        assert_eq!(ids(&j), vec![2, 3]);
+        // Nothing twice: a second loss without new deliveries adds nothing.
+        assert_eq!(j.redeliver_recent().unwrap(), 0);
+        drop(j);
+        let (j, rec) = Journal::open(dir.path(), &cfg).unwrap();
+        assert_eq!((rec.events, rec.undelivered), (4, 2));
+        assert_eq!(ids(&j), vec![2, 3], "the redeliver marks survive a restart");
+        assert_eq!(j.undelivered()[0], ev(2));
+        // Window 0: every delivery is trusted.
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = JournalConfig {
+            redeliver_window_s: Some(0.0),
+            ..JournalConfig::default()
+        };
+        let (mut j, _) = Journal::open(dir.path(), &cfg).unwrap();
+        j.append(&ev(0)).unwrap();
+        j.delivered(0).unwrap();
+        assert_eq!(j.redeliver_recent().unwrap(), 0);
     }
 }

@@ -785,6 +785,22 @@ impl Agent<'_> {
         }
     }
 
+    /// The last subscriber went away: what it was sent in the redeliver window may never
+    /// have reached it (see `journal`), so those events are undelivered again.
+    fn subscriber_lost(&mut self) {
+        let Some(j) = self.journal.as_mut() else {
+            return;
+        };
+        match j.redeliver_recent() {
+            Ok(0) => {}
+            Ok(n) => tracing::info!(
+                events = n,
+                "subscriber gone: recent events will be published again when one returns"
+            ),
+            Err(e) => tracing::warn!(error = %e, "journal: redeliver marks not written"),
+        }
+    }
+
     /// A subscriber appeared (or the agent restarted): publish every undelivered event again.
     async fn republish(&mut self) {
         let Some(j) = self.journal.as_ref() else {
@@ -1227,6 +1243,8 @@ pub async fn run(
                     tracing::info!(matching = m.matching(), "subscribers of the events key");
                     if m.matching() && !was {
                         agent.republish().await;
+                    } else if was && !m.matching() {
+                        agent.subscriber_lost();
                     }
                 }
                 Err(e) => tracing::debug!(error = %e, "matching listener closed"),
