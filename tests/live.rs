@@ -989,12 +989,18 @@ struct Subscriber {
 }
 
 impl Subscriber {
+    /// Connected to the agent itself.
     fn start(live: &Live, name: &str) -> Subscriber {
+        Subscriber::start_at(live, name, live.port)
+    }
+
+    /// A client of whatever listens on `port` (the agent, or a router).
+    fn start_at(live: &Live, name: &str, port: u16) -> Subscriber {
         let out = live.dir.path().join(format!("{name}.jsonl"));
         let child = Command::new("python3")
             .arg("tests/python/subscribe_events.py")
             .arg("--endpoint")
-            .arg(format!("tcp/127.0.0.1:{}", live.port))
+            .arg(format!("tcp/127.0.0.1:{port}"))
             .args(["--bridge", &live.bridge.id, "--timeout", "120", "--out"])
             .arg(&out)
             .current_dir(ROOT)
@@ -1099,4 +1105,106 @@ fn live_subscriber_killed_and_restarted_mid_stream_misses_nothing_after_dedup() 
         status["journal"]["republished"].as_u64().unwrap() > 0,
         "{status:#}"
     );
+}
+
+/// `tests/python/router.py` listening on `port`, once it accepts connections.
+fn start_router(port: u16) -> Agent {
+    let mut child = Command::new("python3")
+        .arg("tests/python/router.py")
+        .arg("--listen")
+        .arg(format!("tcp/127.0.0.1:{port}"))
+        .current_dir(ROOT)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while TcpStream::connect(("127.0.0.1", port)).is_err() {
+        if let Some(st) = child.try_wait().unwrap() {
+            panic!("router exited early: {st}");
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "router not listening"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Agent(Some(child))
+}
+
+/// Issue 6: the Zenoh router between the agent and a fleet subscriber (a client of the
+/// router, as a storage would be) is killed (`kill -9`) mid-stream and started again on the
+/// same port, while the sensors go on publishing straight to the agent. The agent's
+/// matching subscriber is gone during the outage, so those events stay undelivered; the
+/// agent reconnects to the router by itself, and republishes when the subscriber is
+/// visible again. After de-duplication by `event_id` the subscriber has every vehicle
+/// exactly once.
+#[test]
+fn live_router_restarted_mid_stream_every_event_once_after_dedup() {
+    if !python_ready() {
+        return;
+    }
+    let rport = free_port();
+    let mut router = start_router(rport);
+    let scen_dir = tempfile::tempdir().unwrap();
+    let scen = scen_dir.path().join("gaps.toml");
+    std::fs::write(&scen, "gap_s = 20.0\ngap_jitter_s = 0.0\n").unwrap();
+    let mut live = Live::prepare(
+        &["--fleet", "bd7", "--scenario", scen.to_str().unwrap()],
+        "\n[journal]\ndir = \"{dir}/journal\"\n",
+        10,
+        41,
+    );
+    // The agent also connects to the router (and retries when it is gone).
+    let cfg = live.dir.path().join("live.toml");
+    let text = std::fs::read_to_string(&cfg).unwrap().replace(
+        "multicast_scouting = false\n",
+        &format!("multicast_scouting = false\nconnect = [\"tcp/127.0.0.1:{rport}\"]\n"),
+    );
+    std::fs::write(&cfg, text).unwrap();
+    live.spawn();
+    let fleet = Subscriber::start_at(&live, "fleet", rport);
+    let (before, outage_end) = std::thread::scope(|scope| {
+        let publisher = scope.spawn(|| live.python(&["--speed", "10", "--no-subscribe"]));
+        let t0 = Instant::now();
+        while fleet.ids().len() < 3 {
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "fleet: {:?}",
+                fleet.ids()
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let mut dead = router.0.take().unwrap();
+        dead.kill().unwrap();
+        dead.wait().unwrap();
+        let before = fleet.ids();
+        // Down for about two vehicles.
+        std::thread::sleep(Duration::from_secs(4));
+        let outage_end = fleet.ids().len();
+        router = start_router(rport);
+        publisher.join().unwrap();
+        let t0 = Instant::now();
+        while !fleet.ids().contains(&10) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(40),
+                "fleet after the restart: {:?}",
+                fleet.ids()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        (before, outage_end)
+    });
+    let got = fleet.ids();
+    eprintln!("ROUTER RESTART: before the kill {before:?}, in all {got:?}");
+    assert_eq!(
+        outage_end,
+        before.len(),
+        "nothing arrives while the router is down"
+    );
+    let mut all = got.clone();
+    all.sort_unstable();
+    all.dedup();
+    assert_eq!(all, (1..=10).collect::<Vec<_>>(), "{got:?}");
+    drop(router);
 }
