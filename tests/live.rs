@@ -490,7 +490,7 @@ fn live_journal_survives_sigkill_and_republishes_to_a_late_subscriber() {
     std::fs::write(&scen, "gap_s = 20.0\ngap_jitter_s = 0.0\n").unwrap();
     let mut live = Live::start_with(
         &["--fleet", "bd7", "--scenario", scen.to_str().unwrap()],
-        "\n[journal]\ndir = \"{dir}/journal\"\n",
+        "\n[journal]\ndir = \"{dir}/journal\"\n\n[results]\ndir = \"{dir}/results\"\n",
         4,
         11,
     );
@@ -580,6 +580,30 @@ fn live_journal_survives_sigkill_and_republishes_to_a_late_subscriber() {
     );
     let (exit, err) = live.stop();
     assert_eq!(exit.code(), Some(0), "{err}");
+    // The results file the kill left open was recovered at the restart: closed files only,
+    // valid, each event once.
+    let mut files: Vec<PathBuf> = std::fs::read_dir(live.dir.path().join("results"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 2, "the recovered file and the restart's: {files:?}");
+    assert!(
+        files.iter().all(|p| p.extension().is_some_and(|x| x == "mcap")),
+        "{files:?}"
+    );
+    let mut ids = Vec::new();
+    for f in &files {
+        for item in RecordingReader::open(f).unwrap() {
+            let item = item.unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            if let Payload::Json(v) = item.payload {
+                if item.topic.ends_with("/daf/events") {
+                    ids.push(v["event_id"].as_u64().unwrap());
+                }
+            }
+        }
+    }
+    assert_eq!(ids, vec![1, 2, 3, 4], "{files:?}");
 }
 
 /// VmRSS of process `pid`, kB.
