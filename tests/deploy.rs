@@ -78,7 +78,7 @@ fn systemd_unit_verifies_and_is_hardened() {
 }
 
 #[test]
-fn daf_run_notifies_ready_watchdog_and_stopping() {
+fn the_units_command_line_notifies_ready_watchdog_and_stopping() {
     let dir = tempfile::tempdir().unwrap();
     let sock_path = dir.path().join("notify.sock");
     let sock = UnixDatagram::bind(&sock_path).unwrap();
@@ -95,9 +95,27 @@ fn daf_run_notifies_ready_watchdog_and_stopping() {
         ),
     )
     .unwrap();
-    let child = Command::new(BIN)
-        .args(["--log", "warn", "run", "--quiet", "--config"])
-        .arg(&cfg)
+    // The unit's own ExecStart line, as systemd would run it: `$$` and `%%` unescaped, the
+    // credentials and state directories in the environment, our binary for /usr/local/bin/daf.
+    let unit = std::fs::read_to_string(deploy("daf-agent@.service")).unwrap();
+    let exec = unit
+        .lines()
+        .find_map(|l| l.strip_prefix("ExecStart=/bin/sh -c '"))
+        .and_then(|l| l.strip_suffix('\''))
+        .expect("ExecStart=/bin/sh -c '...'")
+        .replace("$$", "$")
+        .replace("%%", "%")
+        .replace("/usr/local/bin/daf", BIN);
+    let (creds, state) = (dir.path().join("creds"), dir.path().join("state"));
+    std::fs::create_dir_all(&creds).unwrap();
+    std::fs::create_dir_all(&state).unwrap();
+    std::fs::rename(&cfg, creds.join("agent.toml")).unwrap();
+    let child = Command::new("sh")
+        .arg("-c")
+        .arg(&exec)
+        .env("CREDENTIALS_DIRECTORY", &creds)
+        .env("STATE_DIRECTORY", &state)
+        .env("RUST_LOG", "warn")
         .env("NOTIFY_SOCKET", &sock_path)
         .env("WATCHDOG_USEC", "200000")
         .stdout(Stdio::null())
@@ -130,6 +148,18 @@ fn daf_run_notifies_ready_watchdog_and_stopping() {
     assert_eq!(stopping, "STOPPING=1");
     let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // What the unit's command line leaves in the state directory.
+    assert!(state.join("journal/events.journal").is_file(), "journal");
+    assert!(state.join("results").is_dir(), "results directory");
+    let jsonl = std::fs::read_dir(&state)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            let n = e.file_name().to_string_lossy().into_owned();
+            n.starts_with("events-") && n.ends_with("Z.jsonl")
+        })
+        .count();
+    assert_eq!(jsonl, 1, "one events-<UTC>.jsonl per start");
 }
 
 fn make_certs(dir: &Path, names: &[&str]) {

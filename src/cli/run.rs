@@ -23,6 +23,12 @@ pub struct Args {
     /// Where the local results go.
     #[command(flatten)]
     pub output: OutputArgs,
+    /// The event journal's directory (overrides `[journal] dir`).
+    #[arg(long)]
+    pub journal_dir: Option<PathBuf>,
+    /// The rotating results directory (overrides `[results] dir`; docs/agent.md).
+    #[arg(long)]
+    pub results_dir: Option<PathBuf>,
 }
 
 /// Exit code when a second SIGINT/SIGTERM forces the exit (128 + SIGINT, as shells do).
@@ -55,7 +61,13 @@ async fn signal() {
 
 /// Run `daf run`.
 pub fn run(args: Args) -> Result<(), Failure> {
-    let cfg = load_config(Some(&args.config))?;
+    let mut cfg = load_config(Some(&args.config))?;
+    if let Some(d) = &args.journal_dir {
+        cfg.journal.dir = Some(d.clone());
+    }
+    if let Some(d) = &args.results_dir {
+        cfg.results.dir = Some(d.clone());
+    }
     let config_err = |errs: Vec<crate::agent::config::ConfigError>| {
         let list: Vec<String> = errs.iter().map(|e| format!("  {e}")).collect();
         Failure::config(anyhow::anyhow!(
