@@ -587,9 +587,15 @@ fn live_journal_survives_sigkill_and_republishes_to_a_late_subscriber() {
         .map(|e| e.unwrap().path())
         .collect();
     files.sort();
-    assert_eq!(files.len(), 2, "the recovered file and the restart's: {files:?}");
+    assert_eq!(
+        files.len(),
+        2,
+        "the recovered file and the restart's: {files:?}"
+    );
     assert!(
-        files.iter().all(|p| p.extension().is_some_and(|x| x == "mcap")),
+        files
+            .iter()
+            .all(|p| p.extension().is_some_and(|x| x == "mcap")),
         "{files:?}"
     );
     let mut ids = Vec::new();

@@ -197,6 +197,42 @@ async fn strain_queued(s: &zenoh::Session) -> u64 {
     v["streams"]["strain"]["queued"].as_u64().unwrap()
 }
 
+/// On a session the agent accepted: nothing got in from refused clients; one synthetic
+/// vehicle published, its event received back.
+async fn event_round_trip(s: &zenoh::Session) {
+    assert_eq!(strain_queued(&s).await, 0, "a refused client got data in");
+    let sub = s
+        .declare_subscriber(keys::events(BRIDGE))
+        .with(zenoh::handlers::FifoChannel::new(64))
+        .await
+        .unwrap();
+    // Let the declarations cross before publishing.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let batches = vehicle_batches();
+    for (key, b) in &batches {
+        s.put(key, serde_json::to_vec(b).unwrap())
+            .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+            .await
+            .unwrap();
+    }
+    let sample = tokio::time::timeout(Duration::from_secs(10), sub.recv_async())
+        .await
+        .expect("no event within 10 s")
+        .unwrap();
+    let e: Event = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+    assert_eq!(e.bridge, BRIDGE);
+    // The hump's peak is at 9.5 s, 100 µε.
+    let peak_s = (e.peak_time_ns - T0_NS) as f64 * 1e-9;
+    assert!((peak_s - 9.5).abs() < 0.02, "peak at {peak_s} s");
+    assert!(
+        (e.strain_peak_ue - 100.0).abs() < 0.5,
+        "{}",
+        e.strain_peak_ue
+    );
+    assert_eq!(strain_queued(&s).await, batches.len() as u64 / 2);
+    drop(sub);
+}
+
 async fn tls_round_trip(mutual: bool) {
     let dir = tempfile::tempdir().unwrap();
     let (good, rogue) = make_pki(dir.path());
@@ -234,37 +270,7 @@ async fn tls_round_trip(mutual: bool) {
     let s = open(good_cfg)
         .await
         .unwrap_or_else(|e| panic!("the right client cannot connect: {e}"));
-    assert_eq!(strain_queued(&s).await, 0, "a refused client got data in");
-    let sub = s
-        .declare_subscriber(keys::events(BRIDGE))
-        .with(zenoh::handlers::FifoChannel::new(64))
-        .await
-        .unwrap();
-    // Let the declarations cross before publishing.
-    tokio::time::sleep(Duration::from_millis(500)).await;
-    let batches = vehicle_batches();
-    for (key, b) in &batches {
-        s.put(key, serde_json::to_vec(b).unwrap())
-            .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
-            .await
-            .unwrap();
-    }
-    let sample = tokio::time::timeout(Duration::from_secs(10), sub.recv_async())
-        .await
-        .expect("no event within 10 s")
-        .unwrap();
-    let e: Event = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
-    assert_eq!(e.bridge, BRIDGE);
-    // The hump's peak is at 9.5 s, 100 µε.
-    let peak_s = (e.peak_time_ns - T0_NS) as f64 * 1e-9;
-    assert!((peak_s - 9.5).abs() < 0.02, "peak at {peak_s} s");
-    assert!(
-        (e.strain_peak_ue - 100.0).abs() < 0.5,
-        "{}",
-        e.strain_peak_ue
-    );
-    assert_eq!(strain_queued(&s).await, batches.len() as u64 / 2);
-    drop(sub);
+    event_round_trip(&s).await;
     s.close().await.unwrap();
 
     let (st, err) = stop_agent(agent);
@@ -315,4 +321,151 @@ fn a_config_naming_a_key_is_refused_while_open_to_others() {
         std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).unwrap();
     }
     assert_eq!(check().0, Some(0));
+}
+
+/// A plain-TCP client session, with `user`/`password` when given.
+fn usrpwd_client(port: u16, cred: Option<(&str, &str)>) -> zenoh::Config {
+    let auth = cred.map_or(String::new(), |(u, p)| {
+        format!(", transport: {{auth: {{usrpwd: {{user: {u:?}, password: {p:?}}}}}}}")
+    });
+    let json = format!(
+        "{{mode: \"client\", connect: {{endpoints: [\"tcp/127.0.0.1:{port}\"]}}, \
+         scouting: {{multicast: {{enabled: false}}}}{auth}}}"
+    );
+    zenoh::Config::from_json5(&json).unwrap()
+}
+
+/// `[zenoh.usrpwd]`: with a dictionary the agent admits only sessions that know a password
+/// in it — no credentials or a wrong password cannot open a session (so can neither
+/// publish nor subscribe), the right user gets its vehicle's event back. The agent itself
+/// authenticates as a user when it connects: to a Python router (eclipse-zenoh, an
+/// independent implementation) that demands a password, its status is reachable through the
+/// router only with the right password file.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn user_password_admits_only_known_users() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_600(&d.join("users.txt"), "sensor:s3cret\nops:an0ther\n");
+    let port = free_port();
+    let text = format!(
+        "[bridge]\nspan_m = 30.0\nei_nm2 = 7.9e10\nmass_per_m_kg = 21068.0\nfn_hz = 3.39\n\
+         damping_ratio = 0.03\ngauge_c_m = 1.1\n\n\
+         [zenoh]\nbridge_id = \"{BRIDGE}\"\nlisten = [\"tcp/127.0.0.1:{port}\"]\n\n\
+         [zenoh.usrpwd]\ndictionary_file = {:?}\n",
+        d.join("users.txt").display().to_string()
+    );
+    let cfg = d.join("agent.toml");
+    write_600(&cfg, &text);
+    let agent = start_agent(&cfg, port);
+    for (what, c) in [
+        ("a client without credentials", usrpwd_client(port, None)),
+        (
+            "a client with a wrong password",
+            usrpwd_client(port, Some(("sensor", "guess"))),
+        ),
+        (
+            "an unknown user",
+            usrpwd_client(port, Some(("mallory", "s3cret"))),
+        ),
+    ] {
+        assert!(
+            open(c).await.is_err(),
+            "{what} opened a session to the agent"
+        );
+    }
+    let s = open(usrpwd_client(port, Some(("sensor", "s3cret"))))
+        .await
+        .unwrap_or_else(|e| panic!("the right user cannot connect: {e}"));
+    event_round_trip(&s).await;
+    s.close().await.unwrap();
+    let (st, err) = stop_agent(agent);
+    assert!(st.success(), "daf run: {st}\n{err}");
+}
+
+/// The other direction: the agent connects, as `agent-b1`, to a router that demands a
+/// password (the Python client as the router). Wrong password: the router refuses it and
+/// the agent's status is not reachable through the router; right one: it is.
+#[test]
+fn the_agent_authenticates_to_a_router_with_its_password_file() {
+    if Command::new("python3")
+        .args(["-c", "import zenoh"])
+        .status()
+        .map_or(true, |s| !s.success())
+    {
+        assert_eq!(
+            std::env::var("DAF_SKIP_PYTHON").as_deref(),
+            Ok("1"),
+            "python3 with eclipse-zenoh is required (or DAF_SKIP_PYTHON=1)"
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_600(&d.join("router-users.txt"), "agent-b1:r1ght\nops:0ps\n");
+    let rport = free_port();
+    let script = format!(
+        "import json, sys, time, zenoh\n\
+         conf = zenoh.Config.from_json5(json.dumps({{'mode': 'router', \
+         'listen': {{'endpoints': ['tcp/127.0.0.1:{rport}']}}, \
+         'scouting': {{'multicast': {{'enabled': False}}}}, \
+         'transport': {{'auth': {{'usrpwd': {{'dictionary_file': {:?}}}}}}}}}))\n\
+         with zenoh.open(conf):\n    time.sleep(120)\n",
+        d.join("router-users.txt").display().to_string()
+    );
+    let mut router = Command::new("python3")
+        .args(["-c", &script])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while TcpStream::connect(("127.0.0.1", rport)).is_err() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "router not listening"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Through the router, as the operator `ops`: is the agent's status there?
+    let status_via_router = || -> bool {
+        let q = format!(
+            "import json, zenoh\n\
+             c = zenoh.Config.from_json5(json.dumps({{'mode': 'client', \
+             'connect': {{'endpoints': ['tcp/127.0.0.1:{rport}']}}, \
+             'scouting': {{'multicast': {{'enabled': False}}}}, \
+             'transport': {{'auth': {{'usrpwd': {{'user': 'ops', 'password': '0ps'}}}}}}}}))\n\
+             with zenoh.open(c) as s:\n    \
+             ok = any(r.ok is not None for r in s.get('bridge/{BRIDGE}/daf/status', timeout=3.0))\n\
+             print('yes' if ok else 'no')\n"
+        );
+        let o = Command::new("python3").args(["-c", &q]).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).trim() == "yes"
+    };
+    for (password, reachable) in [("wrong", false), ("r1ght", true)] {
+        write_600(&d.join("agent-password"), &format!("{password}\n"));
+        let port = free_port();
+        let text = format!(
+            "[bridge]\nspan_m = 30.0\nei_nm2 = 7.9e10\nmass_per_m_kg = 21068.0\nfn_hz = 3.39\n\
+             damping_ratio = 0.03\ngauge_c_m = 1.1\n\n\
+             [zenoh]\nbridge_id = \"{BRIDGE}\"\nlisten = [\"tcp/127.0.0.1:{port}\"]\n\
+             connect = [\"tcp/127.0.0.1:{rport}\"]\n\n\
+             [zenoh.usrpwd]\nuser = \"agent-b1\"\npassword_file = {:?}\n",
+            d.join("agent-password").display().to_string()
+        );
+        let cfg = d.join("agent.toml");
+        write_600(&cfg, &text);
+        let agent = start_agent(&cfg, port);
+        // Give the agent's connection (and its retries) time to settle.
+        std::thread::sleep(Duration::from_secs(2));
+        assert_eq!(
+            status_via_router(),
+            reachable,
+            "password {password:?}: status through the router"
+        );
+        let (st, err) = stop_agent(agent);
+        assert!(st.success(), "daf run: {st}\n{err}");
+    }
+    let _ = router.kill();
+    let _ = router.wait();
 }

@@ -423,6 +423,26 @@ pub struct ZenohConfig {
     pub queue_capacity: Option<usize>,
     /// TLS of the `tls/host:port` endpoints (`[zenoh.tls]`); overrides `config_file`'s.
     pub tls: Option<TlsConfig>,
+    /// User/password authentication of sessions (`[zenoh.usrpwd]`); overrides
+    /// `config_file`'s.
+    pub usrpwd: Option<UsrPwdConfig>,
+}
+
+/// Zenoh user/password authentication (docs/agent.md, "User/password"). Each side proves it
+/// knows a password by a challenge–response, but the session itself is not encrypted:
+/// combine it with TLS off loopback. The files are refused while open to group/others
+/// ([`super::secrets`]).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UsrPwdConfig {
+    /// Who may open a session with the agent: a file of `user:password` lines. Set, every
+    /// session that connects to the agent must authenticate.
+    pub dictionary_file: Option<std::path::PathBuf>,
+    /// The user the agent authenticates as when it connects (to a router); with
+    /// `password_file`.
+    pub user: Option<String>,
+    /// A file whose first line is that user's password.
+    pub password_file: Option<std::path::PathBuf>,
 }
 
 /// TLS of the agent's `tls/...` endpoints, PEM files (docs/agent.md, "TLS"). The same
@@ -825,6 +845,39 @@ impl AgentConfig {
                 "a TLS setting".into(),
             );
         }
+        if let Some(u) = &z.usrpwd {
+            if !cfg!(feature = "usrpwd") {
+                c.fail(
+                    "zenoh.usrpwd",
+                    "unset: this daf is built without the `usrpwd` feature",
+                    "a user/password setting".into(),
+                );
+            }
+            if u.user.is_some() != u.password_file.is_some() {
+                c.fail(
+                    "zenoh.usrpwd",
+                    "`user` and `password_file` both or neither",
+                    format!(
+                        "only {}",
+                        if u.user.is_some() {
+                            "user"
+                        } else {
+                            "password_file"
+                        }
+                    ),
+                );
+            }
+            if u.user
+                .as_deref()
+                .is_some_and(|n| n.is_empty() || n.contains(':'))
+            {
+                c.fail(
+                    "zenoh.usrpwd.user",
+                    "a non-empty name without ':'",
+                    format!("{:?}", u.user.as_deref().unwrap_or_default()),
+                );
+            }
+        }
         if let Some(n) = z.queue_capacity {
             if n == 0 {
                 c.fail("zenoh.queue_capacity", ">= 1", "0".into());
@@ -1108,6 +1161,10 @@ mod tests {
         c.zenoh.listen = Some(vec!["tcp/127.0.0.1:7447".into(), "nonsense".into()]);
         c.zenoh.mode = Some(ZenohMode::Client);
         c.zenoh.queue_capacity = Some(0);
+        c.zenoh.usrpwd = Some(UsrPwdConfig {
+            user: Some("agent:b1".into()),
+            ..UsrPwdConfig::default()
+        });
         let text: Vec<String> = c
             .validate()
             .unwrap_err()
@@ -1119,13 +1176,15 @@ mod tests {
             "zenoh.listen[1]",
             "zenoh.connect",
             "zenoh.queue_capacity",
+            "zenoh.usrpwd must be `user` and `password_file` both or neither",
+            "zenoh.usrpwd.user must be a non-empty name without ':'",
         ] {
             assert!(
                 text.iter().any(|t| t.starts_with(key)),
                 "{key} in {text:#?}"
             );
         }
-        assert_eq!(text.len(), 4, "{text:#?}");
+        assert_eq!(text.len(), 6, "{text:#?}");
     }
 
     #[test]

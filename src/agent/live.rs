@@ -166,6 +166,40 @@ pub fn zenoh_config(z: &ZenohConfig) -> Result<zenoh::Config, LiveError> {
             set("zenoh.tls", &format!("transport/link/tls/{zkey}"), v)?;
         }
     }
+    if let Some(u) = &z.usrpwd {
+        let dict = u
+            .dictionary_file
+            .as_ref()
+            .map(|p| p.display().to_string().to_json());
+        set(
+            "zenoh.usrpwd.dictionary_file",
+            "transport/auth/usrpwd/dictionary_file",
+            dict,
+        )?;
+        set(
+            "zenoh.usrpwd.user",
+            "transport/auth/usrpwd/user",
+            u.user.as_ref().map(|n| n.to_json()),
+        )?;
+        if let Some(pf) = &u.password_file {
+            let text = std::fs::read_to_string(pf).map_err(|e| LiveError::ZenohConfig {
+                key: format!("zenoh.usrpwd.password_file ({})", pf.display()),
+                message: e.to_string(),
+            })?;
+            let pw = text.lines().next().unwrap_or_default().to_string();
+            if pw.is_empty() {
+                return Err(LiveError::ZenohConfig {
+                    key: format!("zenoh.usrpwd.password_file ({})", pf.display()),
+                    message: "the first line (the password) is empty".into(),
+                });
+            }
+            set(
+                "zenoh.usrpwd.password_file",
+                "transport/auth/usrpwd/password",
+                Some(pw.to_json()),
+            )?;
+        }
+    }
     Ok(c)
 }
 

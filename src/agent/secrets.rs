@@ -5,6 +5,7 @@
 //! What counts as holding secrets:
 //! - the agent TOML with `[zenoh.tls]`: it names a private key, which must be mode 600, and
 //!   so must the TOML itself (whoever can edit or read it can point the agent elsewhere);
+//!   likewise with `[zenoh.usrpwd]`: its dictionary and password files, and the TOML;
 //! - the Zenoh `zenoh.config_file` when it names a private key or a user/password
 //!   dictionary (`transport/link/tls/{listen,connect}_private_key`,
 //!   `transport/auth/usrpwd/dictionary_file`, `transport/auth/pubkey/private_key_file`):
@@ -106,6 +107,26 @@ pub fn check(cfg: &AgentConfig, config_path: &Path) -> Result<(), Vec<SecretsErr
         let ca = &t.root_ca_certificate;
         check_file(&mut errs, "zenoh.tls.root_ca_certificate", ca, None);
     }
+    if let Some(u) = &z.usrpwd {
+        let files: Vec<(&str, &PathBuf, &str)> = [
+            (
+                "zenoh.usrpwd.dictionary_file",
+                &u.dictionary_file,
+                "user passwords",
+            ),
+            ("zenoh.usrpwd.password_file", &u.password_file, "a password"),
+        ]
+        .into_iter()
+        .filter_map(|(k, f, w)| f.as_ref().map(|f| (k, f, w)))
+        .collect();
+        if let Some((key, f, _)) = files.first() {
+            let named = format!("{key} = {}", f.display());
+            check_file(&mut errs, "config", config_path, Some(&named));
+        }
+        for (key, f, what) in files {
+            check_file(&mut errs, key, f, Some(what));
+        }
+    }
     if let Some(zf) = &z.config_file {
         // Parse errors are reported by `live::zenoh_config` with their key.
         if let Ok(zc) = zenoh::Config::from_file(zf) {
@@ -135,6 +156,16 @@ pub fn check(cfg: &AgentConfig, config_path: &Path) -> Result<(), Vec<SecretsErr
             check_file(&mut errs, "zenoh.config_file", zf, Some(&what));
         }
     }
+    // One report per file (the TOML may be named by TLS and user/password both).
+    let mut seen = Vec::new();
+    errs.retain(|e| match e {
+        SecretsError::TooOpen { path, .. } => {
+            let new = !seen.contains(path);
+            seen.push(path.clone());
+            new
+        }
+        _ => true,
+    });
     if errs.is_empty() {
         Ok(())
     } else {
@@ -198,6 +229,37 @@ mod tests {
         assert!(errs[0]
             .to_string()
             .starts_with("zenoh.tls.private_key: cannot read"));
+    }
+
+    #[test]
+    fn usrpwd_files_and_their_config_must_be_closed_and_are_reported_once() {
+        let d = tempfile::tempdir().unwrap();
+        let dict = write(d.path(), "users.txt", "sensor:pw\n", 0o600);
+        let pw = write(d.path(), "password", "pw\n", 0o600);
+        let toml = write(d.path(), "agent.toml", "", 0o600);
+        let mut c = AgentConfig::default();
+        c.zenoh.usrpwd = Some(crate::agent::config::UsrPwdConfig {
+            dictionary_file: Some(dict.clone()),
+            user: Some("agent".into()),
+            password_file: Some(pw.clone()),
+        });
+        check(&c, &toml).unwrap();
+        for f in [&pw, &toml] {
+            std::fs::set_permissions(f, std::fs::Permissions::from_mode(0o644)).unwrap();
+        }
+        // With TLS as well, the TOML is named by both, reported once.
+        let key = write(d.path(), "key.pem", "key", 0o600);
+        c.zenoh.tls = tls_config(d.path(), &key).zenoh.tls;
+        let errs = check(&c, &toml).unwrap_err();
+        let paths: Vec<&PathBuf> = errs
+            .iter()
+            .map(|e| match e {
+                SecretsError::TooOpen { path, .. } => path,
+                other => panic!("{other}"),
+            })
+            .collect();
+        assert_eq!(paths, vec![&toml, &pw], "{errs:?}");
+        assert!(errs[1].to_string().contains("a password"), "{}", errs[1]);
     }
 
     #[test]
