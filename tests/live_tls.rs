@@ -200,7 +200,7 @@ async fn strain_queued(s: &zenoh::Session) -> u64 {
 /// On a session the agent accepted: nothing got in from refused clients; one synthetic
 /// vehicle published, its event received back.
 async fn event_round_trip(s: &zenoh::Session) {
-    assert_eq!(strain_queued(&s).await, 0, "a refused client got data in");
+    assert_eq!(strain_queued(s).await, 0, "a refused client got data in");
     let sub = s
         .declare_subscriber(keys::events(BRIDGE))
         .with(zenoh::handlers::FifoChannel::new(64))
@@ -229,7 +229,7 @@ async fn event_round_trip(s: &zenoh::Session) {
         "{}",
         e.strain_peak_ue
     );
-    assert_eq!(strain_queued(&s).await, batches.len() as u64 / 2);
+    assert_eq!(strain_queued(s).await, batches.len() as u64 / 2);
     drop(sub);
 }
 
