@@ -766,14 +766,18 @@ fn cuts(events: &[serde_json::Value], ks: &[usize]) -> Vec<String> {
         .collect()
 }
 
-fn ids_of(s: &serde_json::Value) -> Vec<u64> {
+/// The distinct event ids a `live_publish.py` run received from `from` on (a subscriber
+/// that comes after another one left also gets the events of its redeliver window again).
+fn ids_of(s: &serde_json::Value, from: u64) -> Vec<u64> {
     let mut ids: Vec<u64> = s["events"]
         .as_array()
         .unwrap()
         .iter()
         .map(|e| e["event_id"].as_u64().unwrap())
+        .filter(|&id| id >= from)
         .collect();
     ids.sort_unstable();
+    ids.dedup();
     ids
 }
 
@@ -793,12 +797,14 @@ fn live_results_directory_full_alerts_keeps_ingesting_and_catches_up() {
     std::fs::write(&scen, "gap_s = 20.0\ngap_jitter_s = 0.0\n").unwrap();
     let live = Live::prepare(
         &["--fleet", "bd7", "--scenario", scen.to_str().unwrap()],
-        "\n[journal]\ndir = \"{dir}/data/journal\"\n\n[results]\ndir = \"{dir}/data/results\"\nmax_bytes = 16384\n",
+        "\n[journal]\ndir = \"{dir}/data/journal\"\nredeliver_window_s = 0.0\n\n[results]\ndir = \"{dir}/data/results\"\nmax_bytes = 16384\n",
         12,
         21,
     );
     let events = replay_events(&live.rec);
     assert_eq!(events.len(), 12);
+    // Each phase's subscriber leaves at its end; with no redeliver window the next one gets
+    // only new events, so each phase can wait for its exact count.
     // Vehicles 1–2 with space, 3–10 with the disk full, 11–12 after space returns. Eight
     // vehicles while full: more than the last pages' slack of the journal and the results
     // file can take, so both see the disk refuse.
@@ -862,7 +868,7 @@ fn live_results_directory_full_alerts_keeps_ingesting_and_catches_up() {
 
     // 1. Space.
     let s1 = live.python(&["--speed", "50", "--until-ns", &c[0], "--expect", "2"]);
-    assert_eq!(ids_of(&s1), vec![1, 2], "{s1:#}");
+    assert_eq!(ids_of(&s1, 1), vec![1, 2], "{s1:#}");
     assert_eq!(s1["status"]["results"]["held"].as_u64(), Some(0), "{s1:#}");
 
     // 2. Full: fill the tmpfs to the last byte.
@@ -890,7 +896,7 @@ fn live_results_directory_full_alerts_keeps_ingesting_and_catches_up() {
         "2",
     ]);
     assert_eq!(
-        ids_of(&s2),
+        ids_of(&s2, 3),
         (3..=10).collect::<Vec<_>>(),
         "ingestion goes on: {s2:#}"
     );
@@ -921,7 +927,7 @@ fn live_results_directory_full_alerts_keeps_ingesting_and_catches_up() {
     // 3. Space returns: held records are written (on the next record or tick).
     std::fs::remove_file(inside.join("filler")).unwrap();
     let s3 = live.python(&["--speed", "50", "--from-ns", &c[1], "--expect", "2"]);
-    assert_eq!(ids_of(&s3), vec![11, 12], "{s3:#}");
+    assert_eq!(ids_of(&s3, 11), vec![11, 12], "{s3:#}");
     let st3 = &s3["status"];
     assert_eq!(
         st3["results"]["held"].as_u64(),
