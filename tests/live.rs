@@ -638,7 +638,13 @@ fn live_soak_one_hour_at_60x_real_time() {
     let scen = std::path::Path::new(ROOT).join("config/scenarios/busy-lane-1h.toml");
     // The helper simulates on the 25 m stock bridge, noise-free; the scenario gives the
     // traffic (120 BD7, ~30 s apart: one hour).
-    let mut live = Live::start_with(&["--scenario", scen.to_str().unwrap()], "", 120, 120);
+    // With the journal and a results directory that rotates every 16 KiB (a few files).
+    let mut live = Live::start_with(
+        &["--scenario", scen.to_str().unwrap()],
+        "\n[journal]\ndir = \"{dir}/journal\"\n\n[results]\ndir = \"{dir}/results\"\nmax_bytes = 16384\n",
+        120,
+        120,
+    );
     let o = Command::new(BIN)
         .args(["replay", "--format", "jsonl"])
         .arg(&live.rec)
@@ -707,8 +713,34 @@ fn live_soak_one_hour_at_60x_real_time() {
         last <= first + first / 5,
         "memory grew: {first} → {last} kB"
     );
+    assert_eq!(st["journal"]["undelivered"].as_u64(), Some(0), "{st:#}");
     let (exit, err) = live.stop();
     assert_eq!(exit.code(), Some(0), "{err}");
+    // Every vehicle once in the rotated results files, all closed.
+    let mut files: Vec<PathBuf> = std::fs::read_dir(live.dir.path().join("results"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    let mut ids = Vec::new();
+    for f in &files {
+        assert!(
+            f.extension().is_some_and(|x| x == "mcap"),
+            "{}",
+            f.display()
+        );
+        for item in RecordingReader::open(f).unwrap() {
+            let item = item.unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            if let Payload::Json(v) = item.payload {
+                if item.topic.ends_with("/daf/events") {
+                    ids.push(v["event_id"].as_u64().unwrap());
+                }
+            }
+        }
+    }
+    eprintln!("SOAK results: {} files, {} events", files.len(), ids.len());
+    assert!(files.len() >= 2, "rotated: {files:?}");
+    assert_eq!(ids, (1..=expected as u64).collect::<Vec<_>>());
 }
 
 /// Whether this machine lets a test mount a private tmpfs (`unshare -rm`: root, or

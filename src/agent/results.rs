@@ -15,8 +15,8 @@
 //!   record whose time is `max_age_s` after the file's first record; and on
 //!   the agent's tick once it has been open `max_age_s` on the wall clock, so a quiet bridge's
 //!   last file is closed too.
-//! - **Crash safety.** Each record is flushed as its own chunk, so after `kill -9` or a
-//!   power cut the `.part` file holds every record but the one being written. On start,
+//! - **Crash safety.** Each record is flushed as its own chunk and `fdatasync`'d, so after
+//!   `kill -9` or a power cut the `.part` file holds every record but the one being written. On start,
 //!   every `.part` left behind is *recovered*: its messages are read up to the first damaged
 //!   byte and written to a closed file of the same name (through a `.tmp` and a rename); the
 //!   `.part` is then removed.
@@ -432,7 +432,10 @@ impl ResultsDir {
             Record::Event(e) => o.writer.write_json(ch, t, e),
             Record::Alert(a) => o.writer.write_json(ch, t, a),
         }
-        .and_then(|()| o.writer.flush());
+        .and_then(|()| o.writer.flush())
+        // On the disk now, so a later fsync elsewhere (the journal's, before the next
+        // publication) has none of this file's data left to write (ext4 ordered mode).
+        .and_then(|()| o.writer.sync_data());
         match res {
             Ok(()) => {
                 // The file's size so far (header, schemas, one chunk per record).

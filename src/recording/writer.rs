@@ -122,6 +122,8 @@ struct Entry {
 pub struct RecordingWriter {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<Latched>>,
+    /// The same open file, for [`Self::sync_data`] (the MCAP writer does not lend its own).
+    sync_handle: File,
     channels: BTreeMap<u16, Entry>,
     messages: u64,
 }
@@ -162,6 +164,11 @@ impl RecordingWriter {
             action: "create the recording",
             source,
         })?;
+        let sync_handle = file.try_clone().map_err(|source| RecordingError::Io {
+            file: path.clone(),
+            action: "duplicate the recording's file handle",
+            source,
+        })?;
         let write_err = |action: &str, source| RecordingError::Write {
             file: path.clone(),
             action: action.to_string(),
@@ -193,6 +200,7 @@ impl RecordingWriter {
         Ok(RecordingWriter {
             path,
             writer,
+            sync_handle,
             channels: BTreeMap::new(),
             messages: 0,
         })
@@ -467,6 +475,17 @@ impl RecordingWriter {
         })
     }
 
+    /// `fdatasync`s what [`Self::flush`] has written: on the disk, not only in the page cache.
+    pub fn sync_data(&mut self) -> Result<(), RecordingError> {
+        self.sync_handle
+            .sync_data()
+            .map_err(|source| RecordingError::Io {
+                file: self.path.clone(),
+                action: "fsync the recording",
+                source,
+            })
+    }
+
     /// Writes the last chunk, the summary section and the footer, and flushes the file.
     pub fn finish(self) -> Result<WrittenSummary, RecordingError> {
         self.finish_inner(false)
@@ -484,6 +503,7 @@ impl RecordingWriter {
             mut writer,
             channels,
             messages,
+            ..
         } = self;
         let summary = writer.finish().map_err(|source| RecordingError::Write {
             file: path.clone(),
