@@ -582,34 +582,56 @@ fn live_journal_survives_sigkill_and_republishes_to_a_late_subscriber() {
     assert_eq!(exit.code(), Some(0), "{err}");
     // The results file the kill left open was recovered at the restart: closed files only,
     // valid, each event once.
-    let mut files: Vec<PathBuf> = std::fs::read_dir(live.dir.path().join("results"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    files.sort();
+    let (files, ids, _) = results_dir_contents(&live.dir.path().join("results"));
     assert_eq!(
         files.len(),
         2,
         "the recovered file and the restart's: {files:?}"
     );
+    assert_eq!(ids, vec![1, 2, 3, 4], "{files:?}");
+}
+
+/// A results directory after the agent stopped: its files (sorted), the event ids in them in
+/// file order, and the number of fault alerts. Every file must be closed (`.mcap`, no
+/// `.part`), read to its footer by the strict reader and pass `tests/python/check_mcap.py`.
+fn results_dir_contents(dir: &Path) -> (Vec<PathBuf>, Vec<u64>, usize) {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
     assert!(
         files
             .iter()
             .all(|p| p.extension().is_some_and(|x| x == "mcap")),
-        "{files:?}"
+        "only closed files: {files:?}"
     );
-    let mut ids = Vec::new();
+    let check = Command::new("python3")
+        .arg("tests/python/check_mcap.py")
+        .args(&files)
+        .current_dir(ROOT)
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&check.stdout),
+        String::from_utf8_lossy(&check.stderr)
+    );
+    let (mut ids, mut faults) = (Vec::new(), 0);
     for f in &files {
         for item in RecordingReader::open(f).unwrap() {
             let item = item.unwrap_or_else(|e| panic!("{}: {e}", f.display()));
             if let Payload::Json(v) = item.payload {
                 if item.topic.ends_with("/daf/events") {
                     ids.push(v["event_id"].as_u64().unwrap());
+                } else if v["kind"] == "fault" {
+                    faults += 1;
                 }
             }
         }
     }
-    assert_eq!(ids, vec![1, 2, 3, 4], "{files:?}");
+    (files, ids, faults)
 }
 
 /// VmRSS of process `pid`, kB.
@@ -717,27 +739,7 @@ fn live_soak_one_hour_at_60x_real_time() {
     let (exit, err) = live.stop();
     assert_eq!(exit.code(), Some(0), "{err}");
     // Every vehicle once in the rotated results files, all closed.
-    let mut files: Vec<PathBuf> = std::fs::read_dir(live.dir.path().join("results"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    files.sort();
-    let mut ids = Vec::new();
-    for f in &files {
-        assert!(
-            f.extension().is_some_and(|x| x == "mcap"),
-            "{}",
-            f.display()
-        );
-        for item in RecordingReader::open(f).unwrap() {
-            let item = item.unwrap_or_else(|e| panic!("{}: {e}", f.display()));
-            if let Payload::Json(v) = item.payload {
-                if item.topic.ends_with("/daf/events") {
-                    ids.push(v["event_id"].as_u64().unwrap());
-                }
-            }
-        }
-    }
+    let (files, ids, _) = results_dir_contents(&live.dir.path().join("results"));
     eprintln!("SOAK results: {} files, {} events", files.len(), ids.len());
     assert!(files.len() >= 2, "rotated: {files:?}");
     assert_eq!(ids, (1..=expected as u64).collect::<Vec<_>>());
@@ -987,47 +989,11 @@ fn live_results_directory_full_alerts_keeps_ingesting_and_catches_up() {
     assert_eq!(exit.code(), Some(0), "{log_text}");
 
     // Every closed file is valid; nothing half-written is left; each event once.
-    let results = copied.join("results");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&results)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    files.sort();
-    assert!(
-        files
-            .iter()
-            .all(|p| p.extension().is_some_and(|x| x == "mcap")),
-        "only closed files: {files:?}"
-    );
+    let (files, ids, fault_alerts) = results_dir_contents(&copied.join("results"));
     assert!(
         files.len() >= 2,
         "the abandoned file and the one after it: {files:?}"
     );
-    let check = Command::new("python3")
-        .arg("tests/python/check_mcap.py")
-        .args(&files)
-        .current_dir(ROOT)
-        .output()
-        .unwrap();
-    assert!(
-        check.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&check.stdout),
-        String::from_utf8_lossy(&check.stderr)
-    );
-    let (mut ids, mut fault_alerts) = (Vec::new(), 0);
-    for f in &files {
-        for item in RecordingReader::open(f).unwrap() {
-            let item = item.unwrap_or_else(|e| panic!("{}: {e}", f.display()));
-            if let Payload::Json(v) = item.payload {
-                if item.topic.ends_with("/daf/events") {
-                    ids.push(v["event_id"].as_u64().unwrap());
-                } else if v["kind"] == "fault" {
-                    fault_alerts += 1;
-                }
-            }
-        }
-    }
     assert_eq!(
         ids,
         (1..=12).collect::<Vec<_>>(),
