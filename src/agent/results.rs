@@ -214,11 +214,23 @@ impl std::fmt::Debug for ResultsDir {
     }
 }
 
-/// `{seq}` of a file name `{bridge}_{time}_{seq}.mcap[.part|.tmp]` of `bridge`.
+/// `{seq}` of a file name `{bridge}_{YYYYMMDDTHHMMSSZ}_{seq}.mcap[.part|.tmp]` of `bridge`
+/// (not of a bridge whose id merely starts with `bridge`, e.g. `b1_x` for `b1`).
 fn seq_of(name: &str, bridge: &str) -> Option<u64> {
     let rest = name.strip_prefix(bridge)?.strip_prefix('_')?;
-    let stem = rest.split(".mcap").next()?;
-    let (_, seq) = stem.rsplit_once('_')?;
+    let (stem, ext) = rest.split_once(".mcap")?;
+    if !matches!(ext, "" | ".part" | ".tmp") {
+        return None;
+    }
+    let (time, seq) = stem.split_once('_')?;
+    let t = time.as_bytes();
+    let time_ok = t.len() == 16
+        && t[8] == b'T'
+        && t[15] == b'Z'
+        && t[..8].iter().chain(&t[9..15]).all(u8::is_ascii_digit);
+    if !time_ok || seq.is_empty() || !seq.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
     seq.parse().ok()
 }
 
@@ -831,6 +843,27 @@ mod tests {
         assert_eq!((closed.len(), other.len()), (1, 0));
         assert_eq!(r.status().files_closed, 1);
         assert_eq!(r.status().open_file, None);
+    }
+
+    #[test]
+    fn only_this_bridges_files_count() {
+        assert_eq!(seq_of("b1_20260101T000000Z_000007.mcap", "b1"), Some(7));
+        assert_eq!(
+            seq_of("b1_20260101T000000Z_000012.mcap.part", "b1"),
+            Some(12)
+        );
+        assert_eq!(seq_of("b1_20260101T000000Z_000003.mcap.tmp", "b1"), Some(3));
+        for other in [
+            "b1_x_20260101T000000Z_000009.mcap",
+            "b1_20260101T000000Z_000009.mcap.bak",
+            "b1_2026010T000000Z_000009.mcap",
+            "b1_20260101T000000Z_.mcap",
+            "b10_20260101T000000Z_000009.mcap",
+            "notes.txt",
+        ] {
+            assert_eq!(seq_of(other, "b1"), None, "{other}");
+        }
+        assert_eq!(compact_utc(T0 + 3_723_456_000_000), "20260101T010203Z");
     }
 
     #[test]
