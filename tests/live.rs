@@ -952,6 +952,12 @@ fn live_results_directory_full_alerts_keeps_ingesting_and_catches_up() {
         "{faults:#?}"
     );
     let st2 = &s2["status"];
+    eprintln!(
+        "FULL DISK: during the outage {} events received, results held {}, journal unwritten {}; faults {faults:?}",
+        ids_of(&s2, 3).len(),
+        st2["results"]["held"],
+        st2["journal"]["unwritten"]
+    );
     assert!(st2["results"]["held"].as_u64().unwrap() > 0, "{st2:#}");
     assert!(st2["results"]["last_error"].is_string(), "{st2:#}");
     // Events the journal could not take but that reached a subscriber need no keeping
@@ -993,6 +999,11 @@ fn live_results_directory_full_alerts_keeps_ingesting_and_catches_up() {
     assert!(
         files.len() >= 2,
         "the abandoned file and the one after it: {files:?}"
+    );
+    eprintln!(
+        "FULL DISK: after catching up {} closed files, {} events, {fault_alerts} fault alerts",
+        files.len(),
+        ids.len()
     );
     assert_eq!(
         ids,
