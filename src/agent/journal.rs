@@ -28,7 +28,10 @@
 //!   fsync'd and renamed over the old one — at every instant one complete journal exists.
 //! - **Disk full.** An append that fails leaves the event in memory (bounded by
 //!   `max_unwritten`), reported by [`Journal::unwritten`]; the caller raises an alert and
-//!   calls [`Journal::retry`] until the disk takes them, so ingestion never stops.
+//!   calls [`Journal::retry`] until the disk takes them, so ingestion never stops. An
+//!   event published to a subscriber meanwhile needs no keeping, but its id does: the
+//!   first successful retry writes a `next_event_id` line, so a restart after the outage
+//!   does not hand those ids out again.
 //!
 //! Plain synchronous file I/O: the owning task of the live agent calls it between
 //! publications (one event per vehicle, a few per minute).
@@ -144,6 +147,9 @@ pub struct Journal {
     redeliver_window: std::time::Duration,
     /// Events delivered within the window, oldest first, with the instant of delivery.
     recent: VecDeque<(std::time::Instant, Event)>,
+    /// Ids were used that the file does not show (events the disk refused): a
+    /// `next_event_id` line is owed as soon as it takes writes again.
+    id_mark_owed: bool,
 }
 
 fn io<'a>(
@@ -242,6 +248,7 @@ impl Journal {
                     .clamp(0.0, 1e9),
             ),
             recent: VecDeque::new(),
+            id_mark_owed: false,
         };
         if j.bytes > j.max_bytes {
             j.compact()?;
@@ -271,6 +278,12 @@ impl Journal {
     /// Events waiting for the disk.
     pub fn unwritten(&self) -> usize {
         self.unwritten.len()
+    }
+
+    /// Something the disk refused is still to be written (events, or the `next_event_id`
+    /// of events delivered meanwhile): call [`Self::retry`].
+    pub fn owes_writes(&self) -> bool {
+        !self.unwritten.is_empty() || self.id_mark_owed
     }
 
     /// Events lost because the disk refused them for longer than `max_unwritten` allowed.
@@ -308,6 +321,8 @@ impl Journal {
         };
         match self.write_line(&line, true) {
             Ok(()) => {
+                // Its id is the largest yet: the mark any refused events owed is on file.
+                self.id_mark_owed = false;
                 self.undelivered.insert(e.event_id, e.clone());
                 self.maybe_compact()
             }
@@ -319,6 +334,7 @@ impl Journal {
     }
 
     fn hold(&mut self, e: Event) {
+        self.id_mark_owed = true;
         if self.unwritten.len() >= self.max_unwritten {
             self.unwritten.pop_front();
             self.dropped_unwritten += 1;
@@ -335,6 +351,15 @@ impl Journal {
             self.write_line(&line, true)?;
             self.unwritten.pop_front();
             self.undelivered.insert(e.event_id, e);
+        }
+        if self.id_mark_owed {
+            // Events delivered while the disk refused them left no line; without this a
+            // restart would hand their ids out again.
+            let next = Line::Next {
+                next_event_id: self.next_event_id,
+            };
+            self.write_line(&next, true)?;
+            self.id_mark_owed = false;
         }
         self.maybe_compact()
     }
@@ -633,5 +658,31 @@ mod tests {
         j.append(&ev(0)).unwrap();
         j.delivered(0).unwrap();
         assert_eq!(j.redeliver_recent().unwrap(), 0);
+    }
+
+    #[test]
+    fn ids_of_events_delivered_while_the_disk_refused_them_are_not_reused() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = JournalConfig::default();
+        let (mut j, _) = Journal::open(dir.path(), &cfg).unwrap();
+        j.append(&ev(0)).unwrap();
+        let good = std::mem::replace(
+            &mut j.file,
+            OpenOptions::new().write(true).open("/dev/full").unwrap(),
+        );
+        // 1 and 2 are refused by the disk but reach a subscriber: nothing left to keep.
+        for id in 1..3 {
+            assert!(j.append(&ev(id)).is_err());
+            let _ = j.delivered(id);
+        }
+        assert_eq!(j.unwritten(), 0);
+        assert!(j.owes_writes(), "their ids are not on file yet");
+        j.file = good;
+        j.retry().unwrap();
+        assert!(!j.owes_writes());
+        drop(j);
+        let (j, _) = Journal::open(dir.path(), &cfg).unwrap();
+        assert_eq!(j.next_event_id(), 3, "1 and 2 were used");
+        assert_eq!(ids(&j), vec![0]);
     }
 }
