@@ -738,7 +738,7 @@ impl Agent<'_> {
         let Some(j) = self.journal.as_mut() else {
             return;
         };
-        if j.unwritten() == 0 {
+        if !j.owes_writes() {
             return;
         }
         match j.retry() {
@@ -979,14 +979,15 @@ impl Agent<'_> {
         self.fault_alert(msg).await;
     }
 
-    /// A `fault` alert, stamped with the newest sample time.
+    /// A `fault` alert, stamped with the newest sample time (the wall clock before any).
     fn fault(&self, msg: String) -> Alert {
         let time_ns = self
             .health
             .iter()
             .filter_map(|h| h.last_sample_ns)
             .max()
-            .unwrap_or(0);
+            // Before the first sample: the wall clock.
+            .unwrap_or_else(now_ns);
         Alert {
             bridge: self.bridge_id(),
             time_ns,
