@@ -719,7 +719,12 @@ impl Agent<'_> {
             return;
         };
         match j.append(e) {
-            Ok(()) => {}
+            Ok(()) => {
+                // A whole event reached the disk: the outage (if any) is over.
+                if std::mem::take(&mut self.journal_failing) {
+                    tracing::info!("journal writable again");
+                }
+            }
             Err(err) => {
                 if !self.journal_failing {
                     self.journal_failing = true;
@@ -741,11 +746,18 @@ impl Agent<'_> {
         if !j.owes_writes() {
             return;
         }
+        let held = j.unwritten();
         match j.retry() {
-            Ok(()) => {
+            // Only whole events end the outage: a short `next_event_id` line may still fit
+            // in a full disk's last page, and one fault is one alert.
+            Ok(()) if held > 0 => {
                 self.journal_failing = false;
-                tracing::info!("journal writable again: every held event written");
+                tracing::info!(
+                    events = held,
+                    "journal writable again: every held event written"
+                );
             }
+            Ok(()) => {}
             Err(e) => tracing::debug!(error = %e, "journal still refusing writes"),
         }
     }
