@@ -479,26 +479,7 @@ mod tests {
     use super::*;
 
     fn ev(id: u64) -> Event {
-        Event {
-            bridge: "b1".into(),
-            event_id: id,
-            start_time_ns: id * 10,
-            end_time_ns: id * 10 + 5,
-            peak_time_ns: id * 10 + 2,
-            strain_peak_ue: 20.0,
-            baseline_ue: 0.5,
-            accel_at_peak_mps2: 0.05,
-            total_moment_nm: 1.0e6,
-            dynamic_moment_nm: 5.0e4,
-            static_moment_nm: 9.5e5,
-            daf: Some(1.05),
-            daf_strain_only: None,
-            fn_hz: 3.4,
-            estimator: "dls".into(),
-            class: None,
-            fn_source: "configured".into(),
-            flags: vec![],
-        }
+        crate::signal::test_event(id, id * 10)
     }
 
     fn ids(j: &Journal) -> Vec<u64> {

@@ -647,26 +647,8 @@ mod tests {
     }
 
     fn ev(id: u64, t_s: u64) -> Record {
-        Record::Event(Box::new(Event {
-            bridge: bridge().id,
-            event_id: id,
-            start_time_ns: T0 + t_s * 1_000_000_000,
-            end_time_ns: T0 + t_s * 1_000_000_000 + 5,
-            peak_time_ns: T0 + t_s * 1_000_000_000 + 2,
-            strain_peak_ue: 20.0 + id as f64,
-            baseline_ue: 0.5,
-            accel_at_peak_mps2: 0.05,
-            total_moment_nm: 1.0e6,
-            dynamic_moment_nm: 5.0e4,
-            static_moment_nm: 9.5e5,
-            daf: Some(1.05),
-            daf_strain_only: None,
-            fn_hz: 3.4,
-            estimator: "dls".into(),
-            class: None,
-            fn_source: "configured".into(),
-            flags: vec![],
-        }))
+        let e = crate::signal::test_event(id, T0 + t_s * 1_000_000_000);
+        Record::Event(Box::new(e))
     }
 
     fn alert(t_s: u64) -> Record {

@@ -400,6 +400,32 @@ pub(crate) fn test_bridge(dls: Option<DlsCoefficients>) -> BridgeInfo {
     }
 }
 
+/// An event of bridge `b1` starting at `start_ns` (peak 2 ns later), for tests of what stores
+/// and forwards events (journal, results directory).
+#[cfg(test)]
+pub(crate) fn test_event(event_id: u64, start_ns: u64) -> Event {
+    Event {
+        bridge: "b1".into(),
+        event_id,
+        start_time_ns: start_ns,
+        end_time_ns: start_ns + 5,
+        peak_time_ns: start_ns + 2,
+        strain_peak_ue: 20.0 + event_id as f64,
+        baseline_ue: 0.5,
+        accel_at_peak_mps2: 0.05,
+        total_moment_nm: 1.0e6,
+        dynamic_moment_nm: 5.0e4,
+        static_moment_nm: 9.5e5,
+        daf: Some(1.05),
+        daf_strain_only: None,
+        fn_hz: 3.4,
+        estimator: "dls".into(),
+        class: None,
+        fn_source: "configured".into(),
+        flags: vec![],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
