@@ -420,11 +420,6 @@ impl ResultsDir {
 
     fn try_write(&mut self, r: &Record) -> Result<(), ResultsError> {
         let t = r.time_ns();
-        let data = match r {
-            Record::Event(e) => serde_json::to_vec(e),
-            Record::Alert(a) => serde_json::to_vec(a),
-        }
-        .unwrap_or_default();
         if let Some(o) = &self.open {
             let full = o.bytes >= self.max_bytes;
             let old = t.saturating_sub(o.first_time_ns) >= self.max_age_ns;
@@ -445,14 +440,14 @@ impl ResultsDir {
             Record::Alert(a) => o.writer.write_json(ch, t, a),
         }
         .and_then(|()| o.writer.flush())
-        // On the disk now, so a later fsync elsewhere (the journal's, before the next
-        // publication) has none of this file's data left to write (ext4 ordered mode).
+        // On the disk before the next record: a power cut keeps it.
         .and_then(|()| o.writer.sync_data());
         match res {
             Ok(()) => {
                 // The file's size so far (header, schemas, one chunk per record).
-                o.bytes =
-                    std::fs::metadata(&o.part).map_or(o.bytes + data.len() as u64, |m| m.len());
+                if let Ok(m) = std::fs::metadata(&o.part) {
+                    o.bytes = m.len();
+                }
                 self.records_written += 1;
                 Ok(())
             }
