@@ -93,6 +93,9 @@ pub const EVENT: &str = r#"{
     "static_moment_nm": { "type": ["number", "null"] },
     "daf": { "type": ["number", "null"] },
     "daf_strain_only": { "type": ["number", "null"] },
+    "daf_best": { "type": ["number", "null"], "description": "best per-vehicle DAF (docs/interfaces.md)" },
+    "daf_best_method": { "type": ["string", "null"], "description": "how daf_best was made" },
+    "daf_best_interval": { "type": ["array", "null"], "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "90 % interval of daf_best, [low, high]" },
     "fn_hz": { "type": "number" },
     "fn_source": { "type": "string", "enum": ["configured", "tracked"], "description": "configured bridge fn, or the fn tracked from free-vibration tails" },
     "estimator": { "type": "string" },
@@ -101,7 +104,8 @@ pub const EVENT: &str = r#"{
   },
   "required": ["bridge", "event_id", "start_time_ns", "end_time_ns", "peak_time_ns",
                "strain_peak_ue", "baseline_ue", "accel_at_peak_mps2", "total_moment_nm",
-               "dynamic_moment_nm", "static_moment_nm", "daf", "daf_strain_only", "fn_hz",
+               "dynamic_moment_nm", "static_moment_nm", "daf", "daf_strain_only", "daf_best",
+               "daf_best_method", "daf_best_interval", "fn_hz",
                "fn_source", "estimator", "flags", "class"]
 }"#;
 
@@ -117,7 +121,9 @@ pub const VEHICLE: &str = r#"{
   "properties": {
     "time_ns": { "type": "integer", "minimum": 0 },
     "class": { "type": "string" },
-    "vehicle_id": { "type": ["string", "null"] }
+    "vehicle_id": { "type": ["string", "null"] },
+    "speed_kmh": { "type": "number", "exclusiveMinimum": 0, "description": "speed measured by the source, km/h" },
+    "axle_spacings_m": { "type": "array", "items": { "type": "number", "exclusiveMinimum": 0 }, "description": "axle spacings front to back, m" }
   },
   "required": ["time_ns", "class", "vehicle_id"]
 }"#;
@@ -236,6 +242,9 @@ mod tests {
                 static_moment_nm: 0.0,
                 daf: None,
                 daf_strain_only: None,
+                daf_best: None,
+                daf_best_method: None,
+                daf_best_interval: None,
                 fn_hz: 3.0,
                 fn_source: "configured".into(),
                 estimator: "dls".into(),
@@ -250,6 +259,8 @@ mod tests {
                 time_ns: 0,
                 class: "sa6".into(),
                 vehicle_id: Some("7".into()),
+                speed_kmh: Some(80.0),
+                axle_spacings_m: Some(vec![3.2, 1.3]),
             })
             .unwrap(),
         );

@@ -268,6 +268,18 @@ pub struct Event {
     pub daf: Option<f64>,
     /// Second estimate: DAF from the strain alone (low-pass static strain).
     pub daf_strain_only: Option<f64>,
+    /// The agent's best per-vehicle DAF ([`crate::agent::core::best_stage`]): from the whole
+    /// event where a vehicle record gives the speed, else the method the accuracy matrix
+    /// picked; `None` when no estimate could be made (flags say why). Read as `None` from
+    /// results written before it existed.
+    #[serde(default)]
+    pub daf_best: Option<f64>,
+    /// How `daf_best` was made (`il_known_axles+inertia`, `modal`, ...; docs/interfaces.md).
+    #[serde(default)]
+    pub daf_best_method: Option<String>,
+    /// 90 % interval of `daf_best`, `[low, high]`.
+    #[serde(default)]
+    pub daf_best_interval: Option<[f64; 2]>,
     /// First natural frequency used, Hz.
     pub fn_hz: f64,
     /// Where `fn_hz` came from: `configured` (the bridge's, from the configuration or the
@@ -299,6 +311,12 @@ pub struct VehicleRecord {
     /// Identifier given by the source, if any.
     #[serde(default)]
     pub vehicle_id: Option<String>,
+    /// Speed measured by the source (WIM station, speed trap), km/h.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_kmh: Option<f64>,
+    /// Axle spacings front to back, m (a WIM station's axle layout; used with the speed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axle_spacings_m: Option<Vec<f64>>,
 }
 
 fn configured() -> String {
@@ -427,6 +445,9 @@ pub(crate) fn test_event(event_id: u64, start_ns: u64) -> Event {
         static_moment_nm: 9.5e5,
         daf: Some(1.05),
         daf_strain_only: None,
+        daf_best: None,
+        daf_best_method: None,
+        daf_best_interval: None,
         fn_hz: 3.4,
         estimator: "dls".into(),
         class: None,

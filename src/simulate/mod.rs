@@ -704,12 +704,14 @@ fn write_truth(sinks: &mut Sinks, truth: &Truth) -> Result<(), SimulateError> {
     if let Some((w, _, _, ch, _)) = &mut sinks.mcap {
         w.write_json(*ch, truth.peak_time_ns, truth)?;
         if let Some(v) = sinks.vehicles {
-            // What a camera at the bridge entry would report (written with the truth, so it
+            // What a WIM station or a camera with a speed trap at the bridge entry would report (written with the truth, so it
             // is in the file before the event it belongs to is complete).
             let rec = crate::signal::VehicleRecord {
                 time_ns: truth.enter_time_ns,
                 class: truth.class.clone(),
                 vehicle_id: Some(truth.vehicle_id.to_string()),
+                speed_kmh: Some(truth.speed_kmh),
+                axle_spacings_m: Some(truth.axle_spacings_m.clone()),
             };
             w.write_json(v, rec.time_ns, &rec)?;
         }

@@ -85,6 +85,22 @@ pub fn decode_record(payload: &[u8]) -> Result<VehicleRecord, String> {
     if r.class.trim().is_empty() {
         return Err("not a vehicle record: `class` is empty".into());
     }
+    if let Some(v) = r.speed_kmh {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("vehicle record: `speed_kmh` must be finite and > 0, got {v}"));
+        }
+    }
+    if let Some(sp) = &r.axle_spacings_m {
+        if let Some((i, v)) = sp
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !(v.is_finite() && **v > 0.0))
+        {
+            return Err(format!(
+                "vehicle record: `axle_spacings_m[{i}]` must be finite and > 0, got {v}"
+            ));
+        }
+    }
     Ok(r)
 }
 
@@ -147,16 +163,15 @@ impl ClassSignatures {
     }
 
     /// Eq. 8.6/8.4/8.7 for an event with the signature of its vehicle's class (module doc),
-    /// and the class used. `default` is the estimator with the default signature.
+    /// the class used, and the vehicle record matched to the event (whether or not any
+    /// signature is configured: `daf_best` uses its speed and axles). `default` is the
+    /// estimator with the default signature.
     pub fn estimate(
         &mut self,
         default: &Estimator,
         ev: &DetectedEvent,
         accel_mps2: Option<f64>,
-    ) -> (Estimate, Option<String>) {
-        if !self.enabled() {
-            return (default.estimate(ev, accel_mps2), None);
-        }
+    ) -> (Estimate, Option<String>, Option<VehicleRecord>) {
         let lo = ev.start_ns.saturating_sub(self.margin_ns);
         let hi = ev.end_ns.saturating_add(self.margin_ns);
         let matching: Vec<usize> = (0..self.records.len())
@@ -164,13 +179,16 @@ impl ClassSignatures {
             .collect();
         let several = matching.len() > 1;
         // The record used is consumed, so it cannot also match the next event.
-        let nearest = matching
+        let record = matching
             .into_iter()
             .min_by_key(|&i| self.records[i].time_ns.abs_diff(ev.peak_time_ns))
-            .and_then(|i| self.records.remove(i))
-            .map(|r| r.class.to_ascii_lowercase());
+            .and_then(|i| self.records.remove(i));
         // Events come out in time order: records before this window serve no later event.
         self.records.retain(|r| r.time_ns >= lo);
+        if !self.enabled() {
+            return (default.estimate(ev, accel_mps2), None, record);
+        }
+        let nearest = record.as_ref().map(|r| r.class.to_ascii_lowercase());
         let (mut est, class) = match nearest
             .as_ref()
             .and_then(|c| self.by_class.get(c).map(|e| (c, e)))
@@ -185,7 +203,7 @@ impl ClassSignatures {
         if several {
             est.flags.push(Flag::MultipleVehicleRecords);
         }
-        (est, class)
+        (est, class, record)
     }
 }
 
@@ -221,6 +239,8 @@ mod tests {
             time_ns: (t_s * 1e9) as u64,
             class: class.into(),
             vehicle_id: None,
+            speed_kmh: None,
+            axle_spacings_m: None,
         }
     }
 
@@ -252,19 +272,19 @@ mod tests {
         };
         // One SA6 record inside the window.
         cs.push(rec(10.5, "sa6"));
-        let (est, class) = cs.estimate(&default, &event(10.0, 11.0, 12.0), Some(a));
+        let (est, class, _) = cs.estimate(&default, &event(10.0, 11.0, 12.0), Some(a));
         assert_eq!(class.as_deref(), Some("sa6"));
         assert_eq!(est.dynamic_moment_nm, sa6.dynamic_moment_nm(a, b.fn_hz));
         assert!(est.flags.is_empty(), "{:?}", est.flags);
         // Two records: the one nearest the peak (bd7 at 21.2 s) wins, flagged.
         cs.push(rec(19.5, "sa6"));
         cs.push(rec(21.2, "BD7"));
-        let (est, class) = cs.estimate(&default, &event(20.0, 21.0, 22.0), Some(a));
+        let (est, class, _) = cs.estimate(&default, &event(20.0, 21.0, 22.0), Some(a));
         assert_eq!(class.as_deref(), Some("bd7"));
         assert_eq!(est.flags, vec![Flag::MultipleVehicleRecords]);
         // None in the window (the margin is 1 s): default, flagged.
         cs.push(rec(28.5, "sa6"));
-        let (est, class) = cs.estimate(&default, &event(30.0, 31.0, 32.0), Some(a));
+        let (est, class, _) = cs.estimate(&default, &event(30.0, 31.0, 32.0), Some(a));
         assert_eq!(class, None);
         assert_eq!(
             est.dynamic_moment_nm,
@@ -273,7 +293,7 @@ mod tests {
         assert_eq!(est.flags, vec![Flag::ClassUnknownDefaultSignature]);
         // A class without a signature: default, flagged.
         cs.push(rec(40.5, "sa5"));
-        let (est, class) = cs.estimate(&default, &event(40.0, 41.0, 42.0), Some(a));
+        let (est, class, _) = cs.estimate(&default, &event(40.0, 41.0, 42.0), Some(a));
         assert_eq!(class, None);
         assert_eq!(est.flags, vec![Flag::ClassUnknownDefaultSignature]);
         // Used and outdated records were dropped.
@@ -285,11 +305,21 @@ mod tests {
         let r = decode_record(br#"{"time_ns": 5, "class": "sa6", "vehicle_id": "x"}"#).unwrap();
         assert_eq!((r.time_ns, r.class.as_str()), (5, "sa6"));
         assert!(decode_record(br#"{"time_ns": 5, "class": "sa6"}"#).is_ok());
+        let r = decode_record(
+            br#"{"time_ns": 5, "class": "sa6", "speed_kmh": 81.5, "axle_spacings_m": [3.4, 1.3]}"#,
+        )
+        .unwrap();
+        assert_eq!(
+            (r.speed_kmh, r.axle_spacings_m),
+            (Some(81.5), Some(vec![3.4, 1.3]))
+        );
         for bad in [
             &br#"{"time_ns": -1, "class": "sa6"}"#[..],
             br#"{"class": "sa6"}"#,
             br#"{"time_ns": 1, "class": " "}"#,
             br#"{"time_ns": 1, "class": "bd7", "speed": 3}"#,
+            br#"{"time_ns": 1, "class": "bd7", "speed_kmh": 0}"#,
+            br#"{"time_ns": 1, "class": "bd7", "speed_kmh": 80, "axle_spacings_m": [3.0, -1.0]}"#,
             b"not json",
         ] {
             assert!(
@@ -308,8 +338,11 @@ mod tests {
         let mut cs = ClassSignatures::new(&b, &VehiclesConfig::default(), &est);
         cs.push(rec(10.5, "sa6"));
         let ev = event(10.0, 11.0, 12.0);
-        let (est, class) = cs.estimate(&default, &ev, Some(0.05));
+        let (est, class, record) = cs.estimate(&default, &ev, Some(0.05));
         assert_eq!((est, class), (default.estimate(&ev, Some(0.05)), None));
+        // The record is still matched (daf_best uses its speed and axles) and consumed.
+        assert_eq!(record.map(|r| r.class), Some("sa6".to_string()));
+        assert!(cs.records.is_empty());
     }
 
     #[test]
