@@ -44,7 +44,7 @@ pub enum ExportError {
 }
 
 /// Header of the events CSV (`docs/interfaces.md` §8).
-pub const EVENT_COLUMNS: [&str; 19] = [
+pub const EVENT_COLUMNS: [&str; 23] = [
     "bridge",
     "event_id",
     "peak_time_utc",
@@ -59,6 +59,10 @@ pub const EVENT_COLUMNS: [&str; 19] = [
     "static_moment_nm",
     "daf",
     "daf_strain_only",
+    "daf_best",
+    "daf_best_method",
+    "daf_best_low",
+    "daf_best_high",
     "fn_hz",
     "fn_source",
     "estimator",
@@ -108,6 +112,10 @@ pub fn event_record(e: &Event) -> Vec<String> {
         num(e.static_moment_nm),
         opt(e.daf),
         opt(e.daf_strain_only),
+        opt(e.daf_best),
+        e.daf_best_method.clone().unwrap_or_default(),
+        opt(e.daf_best_interval.map(|i| i[0])),
+        opt(e.daf_best_interval.map(|i| i[1])),
         num(e.fn_hz),
         e.fn_source.clone(),
         e.estimator.clone(),

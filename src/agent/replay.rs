@@ -68,6 +68,7 @@ pub struct Replay {
     inputs: Vec<PathBuf>,
     source: RecordingSource,
     compiled: CompiledConfig,
+    vehicle_records: bool,
 }
 
 impl Replay {
@@ -114,7 +115,15 @@ impl Replay {
             inputs: inputs.to_vec(),
             source,
             compiled,
+            vehicle_records: true,
         })
+    }
+
+    /// Ignore the recordings' vehicle records (`bridge/{id}/vehicles`): the results of a
+    /// site without a WIM station or camera (`daf accuracy` measures both).
+    pub fn without_vehicle_records(mut self) -> Self {
+        self.vehicle_records = false;
+        self
     }
 
     /// The bridge the results are computed for.
@@ -142,10 +151,12 @@ fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayEr
         inputs,
         mut source,
         compiled,
+        vehicle_records,
     } = r;
     let bridge = compiled.bridge().clone();
     let mut pipeline = Pipeline::new(compiled);
     let threshold = pipeline.alert_threshold_daf();
+    let alert_on = pipeline.alert_on();
     let mut out = ReplayOutcome {
         bridge: Some(bridge.clone()),
         ..ReplayOutcome::default()
@@ -158,7 +169,7 @@ fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayEr
             for s in sinks.iter_mut() {
                 s.event(&e)?;
             }
-            if let Some(a) = daf_alert(&e, threshold) {
+            if let Some(a) = daf_alert(&e, threshold, alert_on) {
                 for s in sinks.iter_mut() {
                     s.alert(&a)?;
                 }
@@ -231,7 +242,8 @@ fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayEr
                     }
                     out.truth.push(t)
                 }
-                Ok(Item::Vehicle(v)) => pipeline.push_vehicle(v),
+                Ok(Item::Vehicle(v)) if vehicle_records => pipeline.push_vehicle(v),
+                Ok(Item::Vehicle(_)) => {}
                 Ok(Item::Temperature(b)) => pipeline.push_temperature(&b),
                 Ok(Item::Skip) => {}
                 Err(e) => {

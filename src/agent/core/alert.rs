@@ -2,6 +2,7 @@
 //! span: TMH-7 Eq. 2.7, EN 1991-2, AASHTO LRFD) and the alert an event over it raises.
 //! Replay and live raise exactly these.
 
+use super::best_stage::AlertOn;
 use crate::check::{Checker, ConfigError};
 use crate::signal::{Alert, AlertKind, Event};
 use serde::{Deserialize, Serialize};
@@ -100,10 +101,22 @@ impl AlertRule {
     }
 }
 
-/// The alert for an event whose DAF exceeds `threshold_daf` (strictly, as the
-/// `over_alert_threshold` flag), or `None`. Replay and live emit exactly these.
-pub fn daf_alert(e: &Event, threshold_daf: f64) -> Option<Alert> {
-    let d = e.daf.filter(|d| *d > threshold_daf)?;
+/// The alert for an event whose DAF — the quantity `on` names: `daf`, `daf_best` or an end
+/// of its interval — exceeds `threshold_daf` (strictly, as the `over_alert_threshold`
+/// flag), or `None`. Replay and live emit exactly these.
+pub fn daf_alert(e: &Event, threshold_daf: f64, on: AlertOn) -> Option<Alert> {
+    let d = on.value(e).filter(|d| *d > threshold_daf)?;
+    let what = match on {
+        AlertOn::Daf => "DAF".to_string(),
+        AlertOn::DafBest => format!(
+            "daf_best ({})",
+            e.daf_best_method.as_deref().unwrap_or("?")
+        ),
+        AlertOn::Probably => "the low end of daf_best's 90 % interval (probably exceeds)".into(),
+        AlertOn::Possibly => {
+            "the high end of daf_best's 90 % interval (possibly exceeds)".into()
+        }
+    };
     Some(Alert {
         bridge: e.bridge.clone(),
         time_ns: e.peak_time_ns,
@@ -112,7 +125,7 @@ pub fn daf_alert(e: &Event, threshold_daf: f64) -> Option<Alert> {
         daf: Some(d),
         threshold_daf: Some(threshold_daf),
         message: format!(
-            "event {}: DAF {d:.3} exceeds the alert threshold {threshold_daf:.3}",
+            "event {}: {what} {d:.3} exceeds the alert threshold {threshold_daf:.3}",
             e.event_id
         ),
     })

@@ -19,6 +19,7 @@
 
 use super::alert::AlertRule;
 use super::align::AlignConfig;
+use super::best_stage::BestConfig;
 use super::detect::DetectorConfig;
 use super::estimate::{EstimatorConfig, EstimatorKind};
 use super::health::HealthConfig;
@@ -46,6 +47,9 @@ pub struct AgentConfig {
     pub align: AlignConfig,
     /// Rule that decides which DAFs are alerts.
     pub alert: AlertRule,
+    /// How `daf_best` is made and which quantity the alert rule reads
+    /// ([`super::best_stage`]).
+    pub best: BestConfig,
     /// Event numbering and waiting for acceleration.
     pub pipeline: PipelineConfig,
     /// The live edge of `daf run`: Zenoh session, keys and intake queue (unused by replay).
@@ -165,6 +169,7 @@ impl AgentConfig {
         c.extend(self.estimator.validate());
         c.extend(self.align.validate());
         c.extend(self.alert.validate());
+        c.extend(self.best.validate());
         c.extend(self.pipeline.validate());
         // The history must still hold the acceleration an event waits for.
         let (a, p) = (&self.align, &self.pipeline);

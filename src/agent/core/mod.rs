@@ -13,7 +13,9 @@
 //! - [`vehicles`]: per-class signatures chosen by the vehicle-information stream.
 //! - [`best`]: `daf_best` research stages — inertia removal, influence-line deconvolution,
 //!   Moses B-WIM (docs/estimator-research.md); [`trigger`]: the event trigger from the bridge's
-//!   lightest vehicle and the measured noise.
+//!   lightest vehicle and the measured noise. [`best_stage`]: `daf_best` of a detected event
+//!   (the whole-event fit where a vehicle record gives the speed, else the measured fallback),
+//!   its 90 % interval, and the quantity the alert reads.
 //! - [`alert`]: which DAFs are alerts (fixed, TMH-7 Eq. 2.7, EN 1991-2, AASHTO).
 //! - [`jump`]: a batch far ahead of its stream's clock held for one batch: a glitch is
 //!   rejected whole, a gap kept.
@@ -28,6 +30,7 @@
 pub mod alert;
 pub mod align;
 pub mod best;
+pub mod best_stage;
 pub mod config;
 pub mod decay;
 pub mod detect;

@@ -17,6 +17,7 @@
 
 use super::alert::daf_alert;
 use super::align::{AccelHistory, AlignError};
+use super::best_stage::BestStage;
 use super::config::CompiledConfig;
 use super::detect::{DetectError, DetectedEvent, Detector};
 use super::estimate::Estimator;
@@ -137,6 +138,7 @@ pub struct Pipeline {
     accel: AccelHistory,
     estimator: Estimator,
     signatures: ClassSignatures,
+    best: BestStage,
     alert_threshold_daf: f64,
     accel_wait_ns: u64,
     pending: VecDeque<DetectedEvent>,
@@ -166,6 +168,7 @@ impl Pipeline {
             .with_clock_resync_s(cfg.pipeline.clock_resync_s),
             estimator: Estimator::new(&bridge, &cfg.estimator),
             signatures: ClassSignatures::new(&bridge, &cfg.vehicles, &cfg.estimator),
+            best: BestStage::new(&bridge, &cfg.best, &cfg.estimator),
             alert_threshold_daf: cfg.alert.threshold_daf(bridge.span_m),
             accel_wait_ns: s_to_ns(cfg.pipeline.accel_wait_s),
             pending: VecDeque::new(),
@@ -199,10 +202,16 @@ impl Pipeline {
         self.alert_threshold_daf
     }
 
+    /// Which quantity of an event the alert rule compares (`[best] alert_on`).
+    pub fn alert_on(&self) -> super::best_stage::AlertOn {
+        self.best.alert_on()
+    }
+
     /// The alert for an event over [`Self::alert_threshold_daf`], if it is one (the rule
-    /// of the `over_alert_threshold` flag; see [`daf_alert`]).
+    /// of the `over_alert_threshold` flag, on the quantity `[best] alert_on` names; see
+    /// [`daf_alert`]).
     pub fn alert_for(&self, e: &Event) -> Option<Alert> {
-        daf_alert(e, self.alert_threshold_daf)
+        daf_alert(e, self.alert_threshold_daf, self.best.alert_on())
     }
 
     /// Health counters.
@@ -415,11 +424,18 @@ impl Pipeline {
         let mut out = Vec::new();
         while let Some(ev) = self.pending.pop_front() {
             let need = self.estimator.accel_needed_until_ns(ev.peak_time_ns);
+            // daf_best reads the acceleration over the whole event; the give-up time stays
+            // that of the peak, so a dead accelerometer delays no event longer than before.
+            let need_all = if self.best.enabled() {
+                need.max(ev.end_ns)
+            } else {
+                need
+            };
             let waited_long_enough = self
                 .detector
                 .last_time_ns()
                 .is_some_and(|t| t >= need.saturating_add(self.accel_wait_ns));
-            if !(end_of_stream || waited_long_enough || self.accel.covers(need)) {
+            if !(end_of_stream || waited_long_enough || self.accel.covers(need_all)) {
                 self.pending.push_front(ev);
                 break;
             }
@@ -438,14 +454,18 @@ impl Pipeline {
     fn emit(&mut self, ev: DetectedEvent, accel: Option<f64>) -> Event {
         let (fn_hz, fn_source) = self.modal.fn_for_event();
         self.estimator.set_fn_hz(fn_hz);
-        let (est, class) = self.signatures.estimate(&self.estimator, &ev, accel);
+        let (est, class, record) = self.signatures.estimate(&self.estimator, &ev, accel);
+        let best = if self.best.enabled() {
+            let window = self
+                .accel
+                .window(ev.start_ns, ev.end_ns, ev.peak_time_ns)
+                .ok();
+            self.best
+                .estimate(&ev, window.as_ref(), accel, &est, record.as_ref())
+        } else {
+            Default::default()
+        };
         let mut flags: Vec<Flag> = ev.flags.iter().chain(&est.flags).copied().collect();
-        if est.daf.is_some_and(|d| d > self.alert_threshold_daf) {
-            flags.push(Flag::OverAlertThreshold);
-            self.counters.events_over_alert += 1;
-        }
-        flags.sort();
-        flags.dedup();
         if accel.is_none() {
             self.counters.events_without_accel += 1;
         }
@@ -453,7 +473,7 @@ impl Pipeline {
         let event_id = self.next_event_id;
         self.next_event_id = self.next_event_id.saturating_add(1);
         self.modal.on_event(&ev, event_id, self.detector.is_open());
-        Event {
+        let mut event = Event {
             bridge: self.bridge.id.clone(),
             event_id,
             start_time_ns: ev.start_ns,
@@ -467,12 +487,29 @@ impl Pipeline {
             static_moment_nm: est.static_moment_nm,
             daf: est.daf,
             daf_strain_only: est.daf_strain_only,
+            daf_best: best.daf,
+            daf_best_method: best.method.map(str::to_string),
+            daf_best_interval: best.interval,
             fn_hz: self.estimator.fn_hz(),
             fn_source: fn_source.as_str().into(),
             estimator: self.estimator.kind().as_str().into(),
-            flags: flags.iter().map(|f| f.as_str().to_string()).collect(),
+            flags: Vec::new(),
             class,
+        };
+        if self
+            .best
+            .alert_on()
+            .value(&event)
+            .is_some_and(|d| d > self.alert_threshold_daf)
+        {
+            flags.push(Flag::OverAlertThreshold);
+            self.counters.events_over_alert += 1;
         }
+        flags.sort();
+        flags.dedup();
+        event.flags = flags.iter().map(|f| f.as_str().to_string()).collect();
+        event.flags.extend(best.flags.iter().map(|f| f.to_string()));
+        event
     }
 }
 

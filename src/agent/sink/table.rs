@@ -40,8 +40,18 @@ impl<W: Write> Sink for TableSink<W> {
             let truth_col = if self.with_truth { "  truth" } else { "" };
             writeln!(
                 self.out,
-                "{:>5}  {:<24} {:>8} {:>9} {:>9} {:>9} {:>9} {:>7} {:>7}{truth_col}  flags",
-                "event", "peak (UTC)", "µε", "a m/s²", "M kN·m", "Mdyn", "Mstat", "DAF", "DAF-ε"
+                "{:>5}  {:<24} {:>8} {:>9} {:>9} {:>9} {:>9} {:>7} {:>7} {:>7} {:>13}{truth_col}  flags",
+                "event",
+                "peak (UTC)",
+                "µε",
+                "a m/s²",
+                "M kN·m",
+                "Mdyn",
+                "Mstat",
+                "DAF",
+                "DAF-ε",
+                "best",
+                "best 90 %"
             )
             .map_err(io("table"))?;
             self.header_done = true;
@@ -54,7 +64,7 @@ impl<W: Write> Sink for TableSink<W> {
         };
         writeln!(
             self.out,
-            "{:>5}  {:<24} {} {} {} {} {} {} {}{truth}  {}",
+            "{:>5}  {:<24} {} {} {} {} {} {} {} {} {:>13}{truth}  {}",
             e.event_id,
             utc(e.peak_time_ns),
             num(Some(e.strain_peak_ue), 1, 8),
@@ -64,6 +74,10 @@ impl<W: Write> Sink for TableSink<W> {
             num(Some(e.static_moment_nm / 1e3), 0, 9),
             num(e.daf, 3, 7),
             num(e.daf_strain_only, 3, 7),
+            num(e.daf_best, 3, 7),
+            e.daf_best_interval
+                .filter(|i| i.iter().all(|v| v.is_finite()))
+                .map_or("—".to_string(), |[lo, hi]| format!("{lo:.3}–{hi:.3}")),
             e.flags.join(",")
         )
         .map_err(io("table"))
