@@ -13,6 +13,7 @@
 //!   or declare its keys (an endpoint in use, a router unreachable); for `publish`, `tail`,
 //!   `status` no session, subscriber or reply in time. Trying again later may succeed.
 
+pub mod accuracy;
 pub mod calibrate;
 pub mod common;
 pub mod connect;
@@ -118,6 +119,10 @@ pub enum Command {
     Report(report::Args),
     /// Section 8.6.1: simulate BD7 on Vransko and check the DLS method against the VBI.
     Validate(validate::Args),
+    /// Accuracy matrix of the per-vehicle DAF: simulate spans × fleets × roads × noise ×
+    /// rates, replay, score every estimator (|ΔDAF|, bias, detection, interval coverage,
+    /// alerts).
+    Accuracy(accuracy::Args),
     /// Put a recording's streams on Zenoh at X× real time, as a sensor gateway would.
     Publish(publish::Args),
     /// Follow a bridge's events and alerts on Zenoh (table or JSON lines).
@@ -145,6 +150,7 @@ pub fn dispatch(cli: Cli) -> Result<(), Failure> {
         Command::Fit(a) => fit::run(a),
         Command::Report(a) => report::run(a),
         Command::Validate(a) => validate::run(a),
+        Command::Accuracy(a) => accuracy::run(a),
         Command::Publish(a) => publish::run(a),
         Command::Tail(a) => tail::run(a),
         Command::Status(a) => status::run(a),

@@ -4,8 +4,10 @@
 //! least-squares fit of `F_k = a·(v̈ − b)/fn^k` for k = 1, 2, 3 with 5-fold cross-validation
 //! (Table 8.2), AIC (Eq. 8.3, Table 8.3) and 95 % confidence intervals of a and b ([`fit`]);
 //! the Section 8.6.1 validation of the DLS method on bridges outside the stock
-//! ([`validate`]); and the Chapter 4 speed sweep on Vransko ([`speed_sweep`]).
+//! ([`validate`]); the Chapter 4 speed sweep on Vransko ([`speed_sweep`]); and the
+//! accuracy matrix of the agent's per-vehicle DAF estimators ([`accuracy`], issue 14).
 
+pub mod accuracy;
 pub mod fit;
 pub mod report;
 pub mod speed_sweep;

@@ -1,0 +1,166 @@
+//! `daf accuracy`: the accuracy matrix of the per-vehicle DAF (the study is
+//! [`crate::study::accuracy`]). Parses the matrix, runs it on both cores and prints one row
+//! per estimator, vehicle-record setting and group as a table, or JSON lines.
+
+use super::common::load_config;
+use super::Failure;
+use crate::study::accuracy::{self, AccuracyConfig, AccuracyError, AccuracyRow, Dim};
+use std::path::PathBuf;
+
+/// Output format of `daf accuracy`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// Tables: estimators, then alerts.
+    Table,
+    /// One JSON object per row (JSON lines).
+    Json,
+}
+
+/// Arguments of `daf accuracy`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Vehicles per cell of the matrix.
+    #[arg(long, default_value_t = 8)]
+    pub vehicles: u64,
+    /// Base seed (cell i simulates with seed·1000 + i). The table of docs/agent.md uses 2;
+    /// the defaults were tuned on seed 1; tests use other seeds.
+    #[arg(long, default_value_t = 2)]
+    pub seed: u64,
+    /// Stock spans, m.
+    #[arg(long, value_delimiter = ',', default_value = "10,20,30,40")]
+    pub spans: Vec<f64>,
+    /// Fleets: bd7, sa6, sa5, mixed.
+    #[arg(long, value_delimiter = ',', default_value = "bd7,sa6,sa5,mixed")]
+    pub fleets: Vec<String>,
+    /// ISO 8608 road classes.
+    #[arg(long, value_delimiter = ',', default_value = "A,B")]
+    pub roads: Vec<String>,
+    /// Sensor noise presets: none, mems.
+    #[arg(long, value_delimiter = ',', default_value = "none,mems")]
+    pub noises: Vec<String>,
+    /// Sample rates of strain and acceleration alike, Hz.
+    #[arg(long, value_delimiter = ',', default_value = "200,1000")]
+    pub rates: Vec<f64>,
+    /// Alert thresholds (DAF) to score; those without positives in the truth are skipped.
+    #[arg(long, value_delimiter = ',', default_value = "1.1,1.15,1.2,1.3")]
+    pub thresholds: Vec<f64>,
+    /// Also print the rows grouped by these dimensions (span, fleet, road, noise, rate).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub by: Vec<Dim>,
+    /// Agent configuration to score (its `[best]`, `[estimator]`, `[detector]`); default:
+    /// the defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// `table` or `json`.
+    #[arg(long, value_enum, default_value_t = Format::Table)]
+    pub format: Format,
+    /// Also write every scored vehicle to this CSV (cell, estimator, records, truth,
+    /// estimate, interval): what the interval spreads are calibrated from.
+    #[arg(long)]
+    pub per_vehicle: Option<PathBuf>,
+}
+
+/// Run `daf accuracy`.
+pub fn run(args: Args) -> Result<(), Failure> {
+    let agent = load_config(args.config.as_deref())?;
+    let cfg = AccuracyConfig {
+        spans_m: args.spans.clone(),
+        fleets: args.fleets.iter().map(|s| s.to_ascii_lowercase()).collect(),
+        roads: args.roads.iter().map(|s| s.to_ascii_uppercase()).collect(),
+        noises: args.noises.iter().map(|s| s.to_ascii_lowercase()).collect(),
+        rates_hz: args.rates.clone(),
+        vehicles: args.vehicles,
+        seed: args.seed,
+        thresholds: args.thresholds.clone(),
+        agent,
+    };
+    let a = accuracy::run(&cfg, &args.by, |line| eprintln!("{line}")).map_err(|e| match e {
+        AccuracyError::Config { .. } | AccuracyError::Simulate { .. } => Failure::config(e),
+        AccuracyError::Replay { .. } => Failure::internal(e),
+    })?;
+    if let Some(f) = &args.per_vehicle {
+        let write = || -> anyhow::Result<()> {
+            let mut w = csv::Writer::from_path(f)?;
+            for v in &a.vehicles {
+                w.serialize(v)?;
+            }
+            w.flush()?;
+            Ok(())
+        };
+        write()
+            .map_err(|e| Failure::input(anyhow::anyhow!("{}: cannot write: {e}", f.display())))?;
+    }
+    eprintln!(
+        "{} cells × {} vehicles in {:.0} s",
+        a.cells.len(),
+        args.vehicles,
+        a.seconds
+    );
+    match args.format {
+        Format::Json => {
+            for r in &a.rows {
+                let mut o = serde_json::to_value(r).map_err(Failure::internal)?;
+                o["seed"] = args.seed.into();
+                o["vehicles_per_cell"] = args.vehicles.into();
+                println!("{o}");
+            }
+        }
+        Format::Table => print_table(&a.rows),
+    }
+    Ok(())
+}
+
+fn print_table(rows: &[AccuracyRow]) {
+    println!(
+        "{:<14} {:<36} {:<5} {:>5} {:>7} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8}",
+        "group",
+        "estimator",
+        "recs",
+        "n",
+        "recall",
+        "prec",
+        "|Δ|",
+        "|Δ| p95",
+        "bias",
+        "DAF−1",
+        "cover90"
+    );
+    for r in rows {
+        println!(
+            "{:<14} {:<36} {:<5} {:>5} {:>7.3} {:>7.3} {:>8.4} {:>8.4} {:>+8.4} {:>8.4} {:>8}",
+            r.group,
+            r.estimator,
+            r.records,
+            r.estimated,
+            r.recall,
+            r.precision,
+            r.abs_err_mean,
+            r.abs_err_p95,
+            r.bias,
+            r.truth_increment_mean,
+            r.coverage.map_or("—".to_string(), |c| format!("{c:.3}"))
+        );
+    }
+    println!();
+    println!(
+        "{:<14} {:<36} {:<5} {:>6} {:<9} {:>5} {:>5} {:>6} {:>7} {:>7}",
+        "group", "estimator", "recs", "thr", "on", "true", "false", "missed", "prec", "recall"
+    );
+    for r in rows.iter().filter(|r| r.group == "all") {
+        for a in &r.alerts {
+            println!(
+                "{:<14} {:<36} {:<5} {:>6.2} {:<9} {:>5} {:>5} {:>6} {:>7.3} {:>7.3}",
+                r.group,
+                r.estimator,
+                r.records,
+                a.threshold,
+                a.on,
+                a.true_alerts,
+                a.false_alerts,
+                a.missed,
+                a.precision(),
+                a.recall()
+            );
+        }
+    }
+}
