@@ -7,12 +7,14 @@
 //! cargo run --release --example best_research -- OUT.csv [--threshold-ue X | --trigger] FILE.mcap...
 //! ```
 //!
-//! `--trigger` sets the detector threshold of each recording by `trigger::threshold` from its
-//! bridge metadata and the strain noise of its first 3 s (printed to stderr).
+//! `--trigger` sets `[detector] threshold_ue = "auto"` (`trigger::threshold` from the
+//! recording's bridge and the strain noise the detector learns); `--threshold-ue X` a fixed
+//! threshold.
 //!
 //! Summaries: `scripts/research/summary.py OUT.csv`.
 
-use daf::agent::core::{best, trigger};
+use daf::agent::core::best;
+use daf::agent::core::detect::Threshold;
 
 use daf::agent::core::config::AgentConfig;
 use daf::agent::core::estimate::EstimatorKind;
@@ -120,29 +122,11 @@ fn main() -> anyhow::Result<()> {
         };
         let mut cfg = AgentConfig::default();
         if let Some(t) = threshold {
-            cfg.detector.threshold_ue = t;
+            cfg.detector.threshold_ue = Threshold::Fixed(t);
         }
         let (strain, accel) = streams(&path)?;
         if by_rule {
-            let rec = daf::recording::RecordingReader::open(&path)?;
-            let rec_bridge = rec
-                .bridge()
-                .cloned()
-                .ok_or_else(|| anyhow::anyhow!("{}: no bridge metadata", path.display()))?;
-            let b = cfg
-                .resolve_bridge(&rec_bridge)
-                .map_err(|e| anyhow::anyhow!("{}", daf::check::join(&e, "; ")))?;
-            let quiet = (3e9 / strain.period_ns as f64) as usize;
-            let sd = trigger::noise_sd_ue(&strain.values[..quiet.min(strain.values.len())]);
-            let t = trigger::threshold(
-                b.span_m,
-                b.ei_nm2,
-                b.gauge_c_m,
-                sd,
-                &trigger::TriggerRule::default(),
-            )?;
-            eprintln!("{name}: noise {sd:?} µε, trigger {t:?}");
-            cfg.detector.threshold_ue = t.threshold_ue;
+            cfg.detector.threshold_ue = Threshold::Auto;
         }
         let dls = replay(std::slice::from_ref(&path), cfg.clone(), &mut [])?;
         let mut mcfg = cfg.clone();

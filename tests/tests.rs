@@ -18,6 +18,7 @@ mod simulate;
 mod site;
 mod site_report;
 mod study;
+mod trigger;
 mod util;
 mod vbi_verification;
 mod vehicles;

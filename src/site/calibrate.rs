@@ -659,7 +659,7 @@ pub fn calibrate(
         if found.is_empty() {
             r.status = RunStatus::NotFound;
             r.message = Some(format!(
-                "no passage in the strain stream within ±{} s of {} (detector threshold {} µε)",
+                "no passage in the strain stream within ±{} s of {} (detector.threshold_ue = {})",
                 s.search_s,
                 fmt_time(run.time_ns),
                 cfg.detector.threshold_ue

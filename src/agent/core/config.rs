@@ -20,6 +20,8 @@
 use super::alert::AlertRule;
 use super::align::AlignConfig;
 use super::detect::DetectorConfig;
+#[cfg(test)]
+use super::detect::Threshold;
 use super::estimate::{EstimatorConfig, EstimatorKind};
 use super::health::HealthConfig;
 use super::modal::ModalConfig;
@@ -401,7 +403,7 @@ mod tests {
     fn validate_lists_every_error_with_its_key() {
         let mut c = AgentConfig::default();
         c.bridge.fn_hz = Some(-1.0);
-        c.detector.threshold_ue = -3.0;
+        c.detector.threshold_ue = Threshold::Fixed(-3.0);
         c.detector.hysteresis = 1.5;
         c.estimator.strain_only_filter_order = 3;
         c.estimator.accel_filter = AccelFilter::Lowpass { cutoff_hz: 0.0 };
@@ -426,6 +428,46 @@ mod tests {
     }
 
     #[test]
+    fn threshold_is_a_number_or_auto_with_named_rule_errors() {
+        let c = AgentConfig::from_toml_str("[detector]\nthreshold_ue = 3\n").unwrap();
+        assert_eq!(c.detector.threshold_ue, Threshold::Fixed(3.0));
+        let c = AgentConfig::from_toml_str(
+            "[detector]\nthreshold_ue = \"auto\"\n[detector.trigger]\nreference_mass_kg = 5000\n",
+        )
+        .unwrap();
+        assert_eq!(c.detector.threshold_ue, Threshold::Auto);
+        assert_eq!(c.detector.trigger.reference_mass_kg, 5000.0);
+        c.validate().unwrap();
+        let e = AgentConfig::from_toml_str("[detector]\nthreshold_ue = \"high\"\n").unwrap_err();
+        assert!(e.to_string().contains("a number of µε or \"auto\""), "{e}");
+        assert!(
+            AgentConfig::from_toml_str("[detector.trigger]\nsigma = 8\n").is_err(),
+            "unknown rule keys"
+        );
+        let mut c = AgentConfig::default();
+        c.detector.threshold_ue = Threshold::Auto;
+        c.detector.trigger.fraction_of_reference = 1.5;
+        c.detector.trigger.min_ue = 20.0;
+        c.detector.trigger.noise_window_s = 0.0;
+        c.detector.saturation_limit_ue = 10.0;
+        let text: Vec<String> = c
+            .validate()
+            .unwrap_err()
+            .iter()
+            .map(|e| e.to_string())
+            .collect();
+        assert_eq!(
+            text,
+            [
+                "detector.trigger.fraction_of_reference must be in (0, 1], got 1.5",
+                "detector.trigger.max_ue must be >= detector.trigger.min_ue = 20, got 10",
+                "detector.trigger.noise_window_s must be > 0, got 0",
+                "detector.saturation_limit_ue must be > detector.trigger.max_ue = 10, got 10",
+            ]
+        );
+    }
+
+    #[test]
     fn modal_estimator_keys_parse_and_validate_with_every_error() {
         let c = AgentConfig::from_toml_str(
             "[estimator]\nkind = \"modal\"\nmodal_kappa = 1.2\nmodal_a0_mps2 = -0.01\n",
@@ -442,7 +484,7 @@ mod tests {
         c.estimator.kind = EstimatorKind::Modal;
         c.estimator.modal_kappa = 0.0;
         c.estimator.modal_a0_mps2 = f64::INFINITY;
-        c.detector.threshold_ue = 0.0;
+        c.detector.threshold_ue = Threshold::Fixed(0.0);
         let text: Vec<String> = c
             .validate()
             .unwrap_err()

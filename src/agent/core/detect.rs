@@ -7,10 +7,23 @@
 //!   `b ← b + α·(x − b)`, `α = max(1/n, 1 − exp(−Δt/τ))` (a running mean for the first
 //!   samples, so it settles quickly). It moves only while no event is open.
 //! - **Active**: opened when `x − b > threshold`; the last `pre_trigger_s` of samples are
-//!   taken into the event. It ends when `x − b < threshold·hysteresis` has held for
-//!   `hold_s` (end instant = first sample below).
-//! - **Post**: `post_trigger_s` more samples are kept; a new crossing of the threshold
+//!   taken into the event. It ends when `x̄ − b < threshold·hysteresis` has held for
+//!   `hold_s` (end instant = first sample below). With the auto trigger and the bridge's fn
+//!   given ([`Detector::with_vibration_hz`]) `x̄` is the mean of the samples of the last
+//!   vibration cycle, else the sample itself: the free vibration a heavy vehicle leaves
+//!   behind is not a load, and at a threshold of about 1 µε it held a BD7's event open
+//!   until the next vehicle (a 3.5 t at 30 km/h on 40 m, 8 s behind, was lost in it). The
+//!   fixed threshold keeps the sample (its outputs are unchanged; at 10 µε the difference
+//!   is ≤ 0.1 µε of peak on the demo recording).
+//! - **Post**: `post_trigger_s` more samples are kept; `x̄ − b` crossing the threshold again
 //!   re-opens the same event.
+//!
+//! The threshold is fixed (`threshold_ue = 10.0`) or follows the bridge and the measured
+//! noise (`threshold_ue = "auto"`, [`super::trigger`]): σ is measured over each
+//! `trigger.noise_window_s` of samples while no event is open, and the threshold follows the
+//! median of the last few windows' σ; until the first window is complete it is the cap
+//! `trigger.max_ue`. An open event keeps the threshold it opened with, for its end level,
+//! a re-trigger, its load extent and its humps.
 //!
 //! # Peak
 //! The event's own baseline is a straight line from the mean of the first half of the
@@ -53,14 +66,76 @@
 
 use super::filter::Sos;
 use super::peak::refine_peak;
+use super::trigger::{self, TriggerRule};
 use crate::agent::{s_to_ns, Clock, ClockGuard, Flag, NS_PER_S};
 use crate::check::{Checker, ConfigError};
 use crate::signal::SampleBatch;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-/// Default trigger threshold above baseline, µε.
+/// The fixed trigger threshold of earlier versions, µε (`threshold_ue = 10.0`), and the
+/// auto trigger's default cap.
 pub const DEFAULT_THRESHOLD_UE: f64 = 10.0;
+/// Quiet windows whose σ estimates are kept; σ is their median.
+const NOISE_WINDOWS: usize = 9;
+
+/// How the trigger threshold is set: `threshold_ue = 10.0` (a number of µε, fixed) or
+/// `threshold_ue = "auto"` (the rule of [`super::trigger`]: a fraction of the strain of the
+/// lightest vehicle to detect on this bridge, at least a multiple of the measured noise,
+/// within a floor and a cap; constants under `[detector.trigger]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Threshold {
+    /// This many µε above the baseline.
+    Fixed(f64),
+    /// Follows the bridge and the measured strain noise.
+    Auto,
+}
+
+impl std::fmt::Display for Threshold {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Threshold::Fixed(v) => write!(f, "{v}"),
+            Threshold::Auto => f.write_str("\"auto\""),
+        }
+    }
+}
+
+impl Serialize for Threshold {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Threshold::Fixed(v) => s.serialize_f64(*v),
+            Threshold::Auto => s.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Threshold {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Threshold;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a number of µε or \"auto\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Threshold, E> {
+                Ok(Threshold::Fixed(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Threshold, E> {
+                Ok(Threshold::Fixed(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Threshold, E> {
+                Ok(Threshold::Fixed(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Threshold, E> {
+                match v {
+                    "auto" => Ok(Threshold::Auto),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
 /// Default end level as a fraction of the threshold.
 pub const DEFAULT_HYSTERESIS: f64 = 0.5;
 /// Default time the excess strain must stay under the end level to end an event, s.
@@ -95,10 +170,14 @@ pub const DEFAULT_HUMP_VALLEY_RATIO: f64 = 0.7;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectorConfig {
-    /// An event starts when strain − baseline exceeds this, µε (> 0).
-    pub threshold_ue: f64,
-    /// The event ends when strain − baseline stays below `threshold_ue · hysteresis`
-    /// for `hold_s` (0 < hysteresis ≤ 1).
+    /// An event starts when strain − baseline exceeds this: a number of µε (> 0), or
+    /// `"auto"` for the rule of `[detector.trigger]` ([`Threshold`]).
+    pub threshold_ue: Threshold,
+    /// The auto trigger's constants (used when `threshold_ue = "auto"`).
+    pub trigger: TriggerRule,
+    /// The event ends when strain − baseline stays below `threshold · hysteresis`
+    /// for `hold_s` (0 < hysteresis ≤ 1); the threshold is the one in force when the event
+    /// opened.
     pub hysteresis: f64,
     /// Time the excess must stay below the end level before the event ends, s (≥ 0).
     pub hold_s: f64,
@@ -135,7 +214,8 @@ pub struct DetectorConfig {
 impl Default for DetectorConfig {
     fn default() -> Self {
         Self {
-            threshold_ue: DEFAULT_THRESHOLD_UE,
+            threshold_ue: Threshold::Fixed(DEFAULT_THRESHOLD_UE),
+            trigger: TriggerRule::default(),
             hysteresis: DEFAULT_HYSTERESIS,
             hold_s: DEFAULT_HOLD_S,
             baseline_time_constant_s: DEFAULT_BASELINE_TIME_CONSTANT_S,
@@ -157,7 +237,32 @@ impl DetectorConfig {
     /// Range errors, each naming its `detector.*` key.
     pub fn validate(&self) -> Vec<ConfigError> {
         let mut c = Checker::section("detector");
-        c.positive("threshold_ue", self.threshold_ue);
+        // The largest threshold the detector can use.
+        let top_ue = match self.threshold_ue {
+            Threshold::Fixed(v) => {
+                c.positive("threshold_ue", v);
+                v
+            }
+            Threshold::Auto => self.trigger.max_ue,
+        };
+        let t = &self.trigger;
+        c.positive("trigger.reference_mass_kg", t.reference_mass_kg);
+        let f = t.fraction_of_reference;
+        c.check(
+            "trigger.fraction_of_reference",
+            f,
+            f > 0.0 && f <= 1.0,
+            "in (0, 1]",
+        );
+        c.positive("trigger.noise_multiple", t.noise_multiple);
+        c.positive("trigger.min_ue", t.min_ue);
+        c.check(
+            "trigger.max_ue",
+            t.max_ue,
+            t.max_ue >= t.min_ue,
+            &format!(">= detector.trigger.min_ue = {}", t.min_ue),
+        );
+        c.positive("trigger.noise_window_s", t.noise_window_s);
         c.check(
             "hysteresis",
             self.hysteresis,
@@ -179,8 +284,11 @@ impl DetectorConfig {
         c.check(
             "saturation_limit_ue",
             self.saturation_limit_ue,
-            self.saturation_limit_ue > self.threshold_ue,
-            &format!("> detector.threshold_ue = {}", self.threshold_ue),
+            self.saturation_limit_ue > top_ue,
+            &match self.threshold_ue {
+                Threshold::Fixed(v) => format!("> detector.threshold_ue = {v}"),
+                Threshold::Auto => format!("> detector.trigger.max_ue = {top_ue}"),
+            },
         );
         c.check(
             "peak_fit_drop_fraction",
@@ -295,6 +403,35 @@ struct Pt {
     v: f64,
 }
 
+/// Running mean of the samples of the last vibration cycle (kept across events, so it is
+/// a whole cycle from the first sample of the next one).
+#[derive(Debug, Clone, Default)]
+struct CycleMean {
+    pts: VecDeque<Pt>,
+    sum: f64,
+}
+
+impl CycleMean {
+    /// Adds `pt` and returns the mean over the last `cycle_ns` (`pt.v` itself without one).
+    fn push(&mut self, pt: Pt, cycle_ns: Option<u64>) -> f64 {
+        let Some(c) = cycle_ns else {
+            return pt.v;
+        };
+        self.pts.push_back(pt);
+        self.sum += pt.v;
+        while let Some(old) = self
+            .pts
+            .front()
+            .copied()
+            .filter(|p| p.t.saturating_add(c) <= pt.t)
+        {
+            self.sum -= old.v;
+            self.pts.pop_front();
+        }
+        self.sum / self.pts.len() as f64
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
     Active,
@@ -306,6 +443,9 @@ struct Open {
     pts: Vec<Pt>,
     /// Tracker baseline frozen at the trigger.
     b: f64,
+    /// Threshold in force at the trigger, µε: the end level, a re-trigger and the
+    /// threshold-relative levels of the event are all taken from it.
+    thr: f64,
     trigger_ns: u64,
     below_since: Option<u64>,
     phase: Phase,
@@ -330,6 +470,18 @@ pub struct Detector {
     open: Option<Open>,
     discarded_short: u64,
     cycle_ns: Option<u64>,
+    /// The samples of the last vibration cycle.
+    cycle: CycleMean,
+    /// Threshold for the next trigger, µε.
+    thr_ue: f64,
+    /// `(span, EI, c)` of the bridge, for the auto trigger.
+    bridge: Option<(f64, f64, f64)>,
+    /// The quiet window being filled (auto trigger).
+    quiet: Vec<f64>,
+    /// σ of the last quiet windows, µε.
+    noise_windows: VecDeque<f64>,
+    /// Their median, µε.
+    noise_sd_ue: Option<f64>,
 }
 
 impl Detector {
@@ -351,7 +503,89 @@ impl Detector {
             open: None,
             discarded_short: 0,
             cycle_ns: None,
+            thr_ue: match cfg.threshold_ue {
+                Threshold::Fixed(v) => v,
+                Threshold::Auto => cfg.trigger.max_ue,
+            },
+            cycle: CycleMean::default(),
+            bridge: None,
+            quiet: Vec::new(),
+            noise_windows: VecDeque::new(),
+            noise_sd_ue: None,
         }
+    }
+
+    /// The bridge the auto trigger is for (span, m; E·I, N·m²; gauge distance c, m). An
+    /// auto trigger without it stays at its cap: the reference strain is unknown.
+    pub fn with_bridge(mut self, span_m: f64, ei_nm2: f64, gauge_c_m: f64) -> Self {
+        self.bridge = Some((span_m, ei_nm2, gauge_c_m));
+        self.thr_ue = self.auto_threshold().unwrap_or(self.thr_ue);
+        self
+    }
+
+    /// Threshold for the next trigger, µε (fixed, or the auto trigger's current value).
+    pub fn threshold_ue(&self) -> f64 {
+        self.thr_ue
+    }
+
+    /// Strain noise σ learned from the quiet windows so far, µε (auto trigger only).
+    pub fn noise_sd_ue(&self) -> Option<f64> {
+        self.noise_sd_ue
+    }
+
+    /// The auto trigger with what is known now, `None` when the threshold is fixed. Until
+    /// a quiet window has given σ the threshold is the cap: the noise of an unknown gauge
+    /// could be far above the bridge's reference strain, and the cap is what a fixed
+    /// threshold would have been; a missed light vehicle in the first window costs less
+    /// than a flood of false events.
+    pub fn trigger(&self) -> Option<trigger::Trigger> {
+        if self.cfg.threshold_ue != Threshold::Auto {
+            return None;
+        }
+        let rule = &self.cfg.trigger;
+        let cap = trigger::Trigger {
+            threshold_ue: rule.max_ue,
+            reference_strain_ue: f64::NAN,
+            noise_floor_ue: 0.0,
+            limited_by: trigger::Limit::Cap,
+        };
+        let (Some((l, ei, c)), Some(sd)) = (self.bridge, self.noise_sd_ue) else {
+            return Some(cap);
+        };
+        // The bridge and the rule were validated; an error here keeps the cap.
+        Some(trigger::threshold(l, ei, c, Some(sd), rule).unwrap_or(cap))
+    }
+
+    fn auto_threshold(&self) -> Option<f64> {
+        self.trigger().map(|t| t.threshold_ue)
+    }
+
+    /// Auto trigger: one quiet (idle) sample towards the current noise window; a full
+    /// window gives a σ, and the threshold follows the median of the last windows.
+    fn learn_noise(&mut self, value: f64, dt_ns: u64) {
+        if self.cfg.threshold_ue != Threshold::Auto || self.period_ns == 0 {
+            return;
+        }
+        // Second differences need evenly spaced samples: a gap starts a new window.
+        if dt_ns.saturating_mul(2) > self.period_ns.saturating_mul(3) {
+            self.quiet.clear();
+        }
+        self.quiet.push(value);
+        let need = (self.cfg.trigger.noise_window_s * NS_PER_S / self.period_ns as f64) as usize;
+        if self.quiet.len() < need.max(8) {
+            return;
+        }
+        if let Some(sd) = trigger::noise_sd_ue(&self.quiet) {
+            if self.noise_windows.len() == NOISE_WINDOWS {
+                self.noise_windows.pop_front();
+            }
+            self.noise_windows.push_back(sd);
+            let mut w: Vec<f64> = self.noise_windows.iter().copied().collect();
+            w.sort_by(f64::total_cmp);
+            self.noise_sd_ue = Some(w[w.len() / 2]);
+            self.thr_ue = self.auto_threshold().unwrap_or(self.thr_ue);
+        }
+        self.quiet.clear();
     }
 
     /// Excursions discarded as shorter than `min_event_duration_s`.
@@ -464,6 +698,10 @@ impl Detector {
         let b = *self.baseline.get_or_insert(value);
         let pt = Pt { t: t_ns, v: value };
         self.ring.push_back(pt);
+        // The auto trigger ends events on the cycle mean (module doc); the fixed one on the
+        // sample, as before it existed.
+        let auto = self.cfg.threshold_ue == Threshold::Auto;
+        let cycle_mean = self.cycle.push(pt, self.cycle_ns.filter(|_| auto));
         while self
             .ring
             .front()
@@ -472,13 +710,14 @@ impl Detector {
             self.ring.pop_front();
         }
 
-        let thr = self.cfg.threshold_ue;
-        let end_level = thr * self.cfg.hysteresis;
         let Some(open) = self.open.as_mut() else {
-            if value - b > thr {
+            if value - b > self.thr_ue {
+                // The window being filled holds the vehicle's approach: not quiet.
+                self.quiet.clear();
                 self.open = Some(Open {
                     pts: self.ring.iter().copied().collect(),
                     b,
+                    thr: self.thr_ue,
                     trigger_ns: t_ns,
                     below_since: None,
                     phase: Phase::Active,
@@ -491,12 +730,17 @@ impl Detector {
                 }
                 let alpha = (1.0 / self.n_baseline as f64).max(self.alpha_cache.1);
                 self.baseline = Some(b + alpha * (value - b));
+                self.learn_noise(value, dt_ns);
             }
             return None;
         };
 
+        let thr = open.thr;
+        let end_level = thr * self.cfg.hysteresis;
         open.pts.push(pt);
-        let excess = value - open.b;
+        // The load, not the bridge's vibration, decides the end: the excess averaged over
+        // the last vibration cycle (auto trigger with fn; else the sample's own excess).
+        let excess = cycle_mean - open.b;
         match open.phase {
             Phase::Active => {
                 if excess >= end_level {
@@ -536,6 +780,8 @@ impl Detector {
     fn restart(&mut self) -> Option<DetectedEvent> {
         let ev = self.close(true);
         self.ring.clear();
+        self.quiet.clear();
+        self.cycle = CycleMean::default();
         self.baseline = None;
         self.n_baseline = 0;
         ev
@@ -605,7 +851,6 @@ fn load_extent(
     samples: &[f64],
     (t0, period): (u64, u64),
     open: &Open,
-    cfg: &DetectorConfig,
     cycle_ns: Option<u64>,
 ) -> (u64, u64) {
     let n = samples.len();
@@ -622,7 +867,7 @@ fn load_extent(
         let hi = (k + w / 2 + 1).min(n);
         (prefix[hi] - prefix[lo]) / (hi - lo) as f64
     };
-    let quiet = QUIET_FRACTION * cfg.threshold_ue;
+    let quiet = QUIET_FRACTION * open.thr;
     let k_trig = (((open.trigger_ns.saturating_sub(t0)) / period) as usize).min(n - 1);
     let mut k_on = k_trig;
     while k_on > 0 && smooth(k_on) > quiet {
@@ -742,7 +987,7 @@ fn build_event(
     // from the trigger (and from the end) over the excess smoothed across one vibration
     // cycle, to where it is within `QUIET_FRACTION` of the threshold; each window stops one
     // cycle (at least 0.1 s) short of it.
-    let (onset_ns, offset_ns) = load_extent(&samples, (first.t, period_ns), open, cfg, cycle_ns);
+    let (onset_ns, offset_ns) = load_extent(&samples, (first.t, period_ns), open, cycle_ns);
     let margin = cycle_ns.unwrap_or(0).max(100_000_000);
     let pre_hi = onset_ns.saturating_sub(margin);
     // A window of at least one cycle (0.25 s without fn) before the onset is enough; a
@@ -791,7 +1036,7 @@ fn build_event(
     // Count humps over the load only (onset to end), not the quiet margins.
     let k_on = ((onset_ns.saturating_sub(first.t)) / period_ns) as usize;
     let k_off = (((offset_ns.saturating_sub(first.t)) / period_ns) as usize + 1).min(n);
-    if count_humps(cfg, &excess[k_on.min(k_off)..k_off], period_ns) >= 2 {
+    if count_humps(cfg, open.thr, &excess[k_on.min(k_off)..k_off], period_ns) >= 2 {
         flags.push(Flag::MultiplePresence);
     }
     flags.sort();
@@ -810,7 +1055,7 @@ fn build_event(
 }
 
 /// Number of distinct humps (see the module doc) in the excess strain.
-fn count_humps(cfg: &DetectorConfig, excess: &[f64], period_ns: u64) -> usize {
+fn count_humps(cfg: &DetectorConfig, thr_ue: f64, excess: &[f64], period_ns: u64) -> usize {
     let fs = NS_PER_S / period_ns as f64;
     let smooth = Sos::lowpass(4, cfg.multiple_presence_lowpass_hz, fs)
         .and_then(|f| f.filtfilt(excess))
@@ -823,7 +1068,7 @@ fn count_humps(cfg: &DetectorConfig, excess: &[f64], period_ns: u64) -> usize {
     for k in 1..smooth.len().saturating_sub(1) {
         let v = smooth[k];
         valley = valley.min(v);
-        let is_max = v > smooth[k - 1] && v >= smooth[k + 1] && v > cfg.threshold_ue;
+        let is_max = v > smooth[k - 1] && v >= smooth[k + 1] && v > thr_ue;
         if !is_max {
             continue;
         }
@@ -949,6 +1194,102 @@ pub(crate) mod tests {
 
     fn t_s(t_ns: u64) -> f64 {
         (t_ns - T0) as f64 / 1e9
+    }
+
+    /// The 30 m stock bridge of `trigger::tests` (ε_ref of 3.5 t = 3.6508 µε, so the rule's
+    /// threshold is 0.3 of it, 1.0952 µε, while 8σ is below that).
+    fn auto_detector() -> Detector {
+        let cfg = DetectorConfig {
+            threshold_ue: Threshold::Auto,
+            ..DetectorConfig::default()
+        };
+        Detector::new(&cfg).with_bridge(30.0, 7.9e10, 1.12)
+    }
+
+    fn feed(d: &mut Detector, values: &[f64]) -> Vec<DetectedEvent> {
+        let mut out = Vec::new();
+        for b in batches_of(values, 10) {
+            let (ev, rej) = d.push_batch(&b);
+            assert!(rej.is_empty());
+            out.extend(ev);
+        }
+        out.extend(d.finish());
+        out
+    }
+
+    #[test]
+    fn auto_threshold_is_the_cap_until_the_noise_is_known_then_follows_the_rule() {
+        let light = Hump {
+            centre_s: 20.0,
+            dur_s: 1.0,
+            amp_ue: 3.0,
+        };
+        let x = strain_signal(&[light], 30.0, 0.1, 7);
+        let mut d = auto_detector();
+        assert_eq!(d.threshold_ue(), DEFAULT_THRESHOLD_UE);
+        assert_eq!(d.trigger().unwrap().limited_by, trigger::Limit::Cap);
+        // 1.99 s of quiet samples: the first 2 s window is not complete.
+        assert!(feed(&mut d.clone(), &x[..199]).is_empty());
+        let mut part = d.clone();
+        feed(&mut part, &x[..199]);
+        assert_eq!(part.threshold_ue(), DEFAULT_THRESHOLD_UE);
+        assert_eq!(part.noise_sd_ue(), None);
+        let ev = feed(&mut d, &x);
+        // σ from 200-sample windows (median of up to 9): within 10 % of 0.1 µε.
+        let sd = d.noise_sd_ue().unwrap();
+        assert!((sd - 0.1).abs() < 0.01, "{sd}");
+        let t = d.trigger().unwrap();
+        assert_eq!(t.limited_by, trigger::Limit::Reference);
+        assert!((d.threshold_ue() - 0.3 * 3.650_810).abs() < 1e-5, "{t:?}");
+        // The 3 µε vehicle is caught once, at its crest; a fixed 10 µε misses it.
+        assert_eq!(ev.len(), 1, "{ev:?}");
+        assert!((t_s(ev[0].peak_time_ns) - 20.0).abs() < 0.05);
+        // (The peak of a 3 µε crest in 0.1 µε noise: the fit's band is 2 % of it, so it is
+        // about the largest noisy sample near the crest, up to ~4σ above.)
+        assert!((ev[0].peak_ue - 3.0).abs() < 0.6, "{}", ev[0].peak_ue);
+        assert!(run(&DetectorConfig::default(), &x, 10).0.is_empty());
+        // A gauge five times noisier: the threshold is 8σ ≈ 4 µε.
+        let mut d = auto_detector();
+        feed(&mut d, &strain_signal(&[], 30.0, 0.5, 8));
+        let t = d.trigger().unwrap();
+        assert_eq!(t.limited_by, trigger::Limit::Noise);
+        assert!((t.threshold_ue - 4.0).abs() < 0.4, "{t:?}");
+    }
+
+    #[test]
+    fn free_vibration_does_not_hold_an_auto_event_open() {
+        // A heavy vehicle (30 µε, ending at 11 s), then the bridge's free vibration at 3 Hz,
+        // 3 µε decaying at 0.2 /s (still 1.1 µε when the next vehicle arrives: above the
+        // end level 0.55 µε), then a light vehicle of 2.5 µε at 18 s.
+        let heavy = Hump {
+            centre_s: 10.0,
+            dur_s: 2.0,
+            amp_ue: 30.0,
+        };
+        let light = Hump {
+            centre_s: 18.0,
+            dur_s: 2.0,
+            amp_ue: 2.5,
+        };
+        let mut x = strain_signal(&[heavy, light], 30.0, 0.05, 9);
+        for (i, v) in x.iter_mut().enumerate() {
+            let t = i as f64 * 0.01 - 11.0;
+            if t > 0.0 {
+                *v += 3.0 * (-0.2 * t).exp() * (2.0 * PI * 3.0 * t).sin();
+            }
+        }
+        let ev = feed(&mut auto_detector().with_vibration_hz(3.0), &x);
+        let peaks: Vec<f64> = ev.iter().map(|e| t_s(e.peak_time_ns)).collect();
+        assert_eq!(peaks.len(), 2, "{peaks:?}");
+        assert!(
+            (peaks[0] - 10.0).abs() < 0.05 && (peaks[1] - 18.0).abs() < 0.3,
+            "{peaks:?}"
+        );
+        assert!(ev[0].end_ns < T0 + 17_000_000_000, "{}", t_s(ev[0].end_ns));
+        // Ending on the sample instead, the vibration keeps the first event open and the
+        // light vehicle is lost in it.
+        let ev = feed(&mut auto_detector(), &x);
+        assert_eq!(ev.len(), 1, "{ev:?}");
     }
 
     #[test]

@@ -156,6 +156,7 @@ impl Pipeline {
         let cfg = compiled.config();
         Self {
             detector: Detector::new(&cfg.detector)
+                .with_bridge(bridge.span_m, bridge.ei_nm2, bridge.gauge_c_m)
                 .with_clock_resync_s(cfg.pipeline.clock_resync_s)
                 .with_vibration_hz(bridge.fn_hz),
             accel: AccelHistory::new(
@@ -959,7 +960,7 @@ mod tests {
     #[test]
     fn invalid_config_and_bridge_list_every_error() {
         let mut cfg = raw_cfg();
-        cfg.detector.threshold_ue = -3.0;
+        cfg.detector.threshold_ue = crate::agent::core::detect::Threshold::Fixed(-3.0);
         let mut b = bridge();
         b.gauge_c_m = 0.0;
         let errs = cfg.compile(&b).unwrap_err();

@@ -14,7 +14,15 @@
 //! The noise σ comes from [`noise_sd_ue`]: the median absolute second difference of a
 //! quiet window, which ignores the slow drift and the bridge's own vibration.
 //!
+//! The detector applies it when `[detector] threshold_ue = "auto"`
+//! ([`super::detect::Threshold::Auto`]), with these constants under `[detector.trigger]`.
+//!
 //! Plain synchronous code over numbers and slices, no crate-internal imports.
+
+use serde::{Deserialize, Serialize};
+
+/// Default length of the quiet windows the noise σ is measured over, s.
+pub const DEFAULT_NOISE_WINDOW_S: f64 = 2.0;
 
 /// Standard gravity, m/s².
 const G_MPS2: f64 = 9.81;
@@ -40,8 +48,9 @@ pub enum TriggerError {
     },
 }
 
-/// The rule's constants.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The rule's constants (`[detector.trigger]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct TriggerRule {
     /// Lightest vehicle to detect, kg.
     pub reference_mass_kg: f64,
@@ -53,6 +62,9 @@ pub struct TriggerRule {
     pub min_ue: f64,
     /// Cap, µε.
     pub max_ue: f64,
+    /// The detector measures σ over windows of this many seconds of quiet strain (no
+    /// event open) and uses the median of the last few windows, s (> 0).
+    pub noise_window_s: f64,
 }
 
 impl Default for TriggerRule {
@@ -63,6 +75,7 @@ impl Default for TriggerRule {
             noise_multiple: 8.0,
             min_ue: 0.2,
             max_ue: 10.0,
+            noise_window_s: DEFAULT_NOISE_WINDOW_S,
         }
     }
 }
