@@ -5,7 +5,8 @@
 //! "auto"` and with the fixed 10 µε, each event matched to the truth by
 //! [`daf::signal::match_truth`].
 //!
-//! The fleet is the one of `scripts/research/trigger.py`. The figures of docs/agent.md
+//! The fleet is the one of `scripts/research/trigger.py` and
+//! `config/scenarios/light-vehicles-13m.toml`. The figures of docs/agent.md
 //! ("Detection trigger") come from the ignored [`trigger_study`] on the tuning seeds
 //! (`9000 + span + 100·k`); the test that runs in CI uses other seeds (`4400 + span`).
 
@@ -16,25 +17,13 @@ use daf::signal::{match_truth, Event, Truth};
 use std::collections::BTreeSet;
 use std::path::Path;
 
-use crate::util::{replay_file, simulate_scenario};
+use crate::util::{replay_file, simulate_scenario, ROOT};
 
-/// Axle loads (kg) of the SA5 of issue 14 (12.2 t) and its spacings (m).
-const SA5: &str = "sa5,76,2900;3449;1848;1963;2041,3.62;6.95;1.35;1.35,";
-const BD7: &str = "bd7,80,6100;6700;6600;6800;7000;6100;6300,3.3;1.37;6.1;1.36;5.7;1.35,";
-
-/// The vehicles, as a WIM file: a BD7 before each group of four light vehicles of one mass
-/// (40/60 axle loads) at 30, 60, 90, 120 km/h, the SA5 last.
+/// The vehicles, as a WIM file (`config/scenarios/light-vehicles.csv`): a BD7 at 80 km/h
+/// before each group of four two-axle vehicles of one mass (3.5, 5, 7.5 t; 40/60 axle loads)
+/// at 30, 60, 90, 120 km/h, the 12.2 t SA5 at 76 km/h last.
 fn fleet_csv() -> String {
-    let mut rows = vec!["class,speed_kmh,axle_loads_kg,axle_spacings_m,timestamp_ns".to_string()];
-    for (m_t, spacing_m) in [(3.5, 3.0), (5.0, 3.5), (7.5, 4.0)] {
-        rows.push(BD7.into());
-        for v in [30, 60, 90, 120] {
-            let (a, b) = (0.4 * m_t * 1000.0, 0.6 * m_t * 1000.0);
-            rows.push(format!("two-axle,{v},{a:.0};{b:.0},{spacing_m},"));
-        }
-    }
-    rows.push(SA5.into());
-    rows.join("\n") + "\n"
+    std::fs::read_to_string(Path::new(ROOT).join("config/scenarios/light-vehicles.csv")).unwrap()
 }
 
 /// One recording of the fleet over the `span` m stock bridge.
@@ -133,7 +122,7 @@ fn config(threshold: Threshold) -> AgentConfig {
     c
 }
 
-fn missed<'a>(o: &'a ReplayOutcome) -> Vec<&'a Truth> {
+fn missed(o: &ReplayOutcome) -> Vec<&Truth> {
     let hit: BTreeSet<u64> = o
         .events
         .iter()
