@@ -450,14 +450,9 @@ mod tests {
         c.detector.trigger.min_ue = 20.0;
         c.detector.trigger.noise_window_s = 0.0;
         c.detector.saturation_limit_ue = 10.0;
-        let text: Vec<String> = c
-            .validate()
-            .unwrap_err()
-            .iter()
-            .map(|e| e.to_string())
-            .collect();
+        let errs = c.validate().unwrap_err();
         assert_eq!(
-            text,
+            crate::check::join(&errs, "\n").lines().collect::<Vec<_>>(),
             [
                 "detector.trigger.fraction_of_reference must be in (0, 1], got 1.5",
                 "detector.trigger.max_ue must be >= detector.trigger.min_ue = 20, got 10",
