@@ -511,10 +511,7 @@ fn row(
     let mt: usize = results.iter().map(|r| r.matched_truths).sum();
     let me: usize = results.iter().map(|r| r.matched_events).sum();
     let all: Vec<&Scored> = results.iter().flat_map(|r| &r.scored).collect();
-    let est: Vec<(&Scored, f64)> = all
-        .iter()
-        .filter_map(|s| s.est.map(|d| (*s, d)))
-        .collect();
+    let est: Vec<(&Scored, f64)> = all.iter().filter_map(|s| s.est.map(|d| (*s, d))).collect();
     let n = est.len().max(1) as f64;
     let with_interval: Vec<(&Scored, [f64; 2])> = all
         .iter()

@@ -108,14 +108,9 @@ pub fn daf_alert(e: &Event, threshold_daf: f64, on: AlertOn) -> Option<Alert> {
     let d = on.value(e).filter(|d| *d > threshold_daf)?;
     let what = match on {
         AlertOn::Daf => "DAF".to_string(),
-        AlertOn::DafBest => format!(
-            "daf_best ({})",
-            e.daf_best_method.as_deref().unwrap_or("?")
-        ),
+        AlertOn::DafBest => format!("daf_best ({})", e.daf_best_method.as_deref().unwrap_or("?")),
         AlertOn::Probably => "the low end of daf_best's 90 % interval (probably exceeds)".into(),
-        AlertOn::Possibly => {
-            "the high end of daf_best's 90 % interval (possibly exceeds)".into()
-        }
+        AlertOn::Possibly => "the high end of daf_best's 90 % interval (possibly exceeds)".into(),
     };
     Some(Alert {
         bridge: e.bridge.clone(),

@@ -428,7 +428,13 @@ mod tests {
             ..BestConfig::default()
         };
         let e: Vec<String> = c.validate().iter().map(|e| e.to_string()).collect();
-        assert!(e.iter().any(|m| m.contains("best.no_inertia_factor")), "{e:?}");
-        assert!(e.iter().any(|m| m.contains("best.modal_spread.s0")), "{e:?}");
+        assert!(
+            e.iter().any(|m| m.contains("best.no_inertia_factor")),
+            "{e:?}"
+        );
+        assert!(
+            e.iter().any(|m| m.contains("best.modal_spread.s0")),
+            "{e:?}"
+        );
     }
 }

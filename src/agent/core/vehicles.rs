@@ -87,7 +87,9 @@ pub fn decode_record(payload: &[u8]) -> Result<VehicleRecord, String> {
     }
     if let Some(v) = r.speed_kmh {
         if !(v.is_finite() && v > 0.0) {
-            return Err(format!("vehicle record: `speed_kmh` must be finite and > 0, got {v}"));
+            return Err(format!(
+                "vehicle record: `speed_kmh` must be finite and > 0, got {v}"
+            ));
         }
     }
     if let Some(sp) = &r.axle_spacings_m {
