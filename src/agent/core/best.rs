@@ -184,6 +184,10 @@ pub struct BestSettings {
     pub presence_fraction: f64,
     /// Entry-time grid points per transit time L/v.
     pub grid_points_per_transit: f64,
+    /// The same for the speed search only (the final fit at the speed found uses
+    /// `grid_points_per_transit`): the search's cost is that of one NNLS per speed tried,
+    /// cubic in the grid, so a coarser grid makes it about 50× cheaper (docs/agent.md).
+    pub search_grid_points_per_transit: f64,
     /// Speed search range, m/s.
     pub speed_min_mps: f64,
     /// Speed search range, m/s.
@@ -202,6 +206,7 @@ impl Default for BestSettings {
             fit_rate_hz: 200.0,
             presence_fraction: 0.03,
             grid_points_per_transit: 200.0,
+            search_grid_points_per_transit: 50.0,
             speed_min_mps: 2.0,
             speed_max_mps: 45.0,
             max_train_length_m: 30.0,
@@ -934,7 +939,13 @@ pub fn estimate(
             let lo = s.speed_min_mps.max(0.9 * l / dur);
             let hi = s.speed_max_mps.min(1.1 * (l + s.max_train_length_m) / dur);
             let (lo, hi) = if hi > lo { (lo, hi) } else { (lo, lo * 1.2) };
-            let score = |v: f64| deconvolve(&fd, v, l, on, off, s).gcv(n);
+            let coarse = BestSettings {
+                grid_points_per_transit: s
+                    .search_grid_points_per_transit
+                    .min(s.grid_points_per_transit),
+                ..*s
+            };
+            let score = |v: f64| deconvolve(&fd, v, l, on, off, &coarse).gcv(n);
             let r = s.speed_grid_ratio.max(1.001);
             let steps = (((hi / lo).ln() / r.ln()).ceil() as usize).max(2);
             let grid: Vec<f64> = (0..=steps)
