@@ -9,16 +9,19 @@
 //!   moment fitted to the whole event, not from one acceleration sample);
 //! - a record with the speed only → the non-negative influence-line deconvolution at that
 //!   speed (`il_deconvolution_speed+inertia`);
-//! - no speed → `[best] without_speed` (default [`DEFAULT_WITHOUT_SPEED`]): the deconvolution
-//!   with the speed searched from the signal is biased by dynamic axle forces
-//!   (docs/estimator-research.md), so by default a single-instant estimator is used: the
-//!   modal form `M_dyn = m·L²·a(t_p)/π²` (docs/dls.md), Eq. 8.4 (`dls`) or the strain-only
-//!   estimate.
+//! - no speed → `[best] without_speed` (default [`DEFAULT_WITHOUT_SPEED`]): the
+//!   deconvolution with the speed searched from the signal (`il_deconvolution+inertia`), or
+//!   a single-instant estimator: the modal form `M_dyn = m·L²·a(t_p)/π²` (docs/dls.md),
+//!   Eq. 8.4 (`dls`) or the strain-only estimate.
 //!
-//! Each method carries a 90 % interval: the whole-event fit its own (its scatter and a
-//! calibrated model error, [`super::best::IntervalModel`]); the single-instant fallbacks
-//! `daf ± z·(s0 + s1·|daf − 1|)` with `s0`, `s1` calibrated on the tuning seeds of the
-//! accuracy matrix. The alert rule reads the configured quantity ([`AlertOn`]).
+//! Each method carries a 90 % interval `daf ± 1.645·σ`, `σ = (s0 + s1·|daf − 1|)·(25 m/L)^p`
+//! with `s0`, `s1`, `p` per method calibrated on the tuning seed of the accuracy matrix
+//! (`scripts/calibrate-intervals.py`); a whole-event fit adds its own least-squares standard
+//! error in quadrature. The alert rule reads the configured quantity ([`AlertOn`]).
+//!
+//! The default `without_speed` is the searched-speed fit, not a single-instant form: on the
+//! held-out seed of `daf accuracy` it halves Eq. 8.4's mean |ΔDAF| (0.043 against 0.084;
+//! the modal form 0.074).
 //!
 //! Plain synchronous code; no I/O.
 
@@ -88,14 +91,32 @@ impl AlertOn {
 /// Default of `[best] alert_on` (measured: docs/agent.md, `daf accuracy`).
 pub const DEFAULT_ALERT_ON: AlertOn = AlertOn::DafBest;
 
-/// Interval of a single-instant fallback: 90 % half-width `z·(s0 + s1·|daf − 1|)`.
+/// Reference span of [`FallbackSpread::span_exponent`], m.
+pub const SPREAD_REFERENCE_SPAN_M: f64 = 25.0;
+
+/// Spread of a method's DAF error: 90 % half-width `z·(s0 + s1·|daf − 1|)·(25 m/L)^p`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FallbackSpread {
-    /// Standard deviation of the DAF error at DAF 1.
+    /// Standard deviation of the DAF error at DAF 1 on a 25 m span.
     pub s0: f64,
     /// Growth of that standard deviation with the dynamic increment |DAF − 1|.
     pub s1: f64,
+    /// Exponent p of the span factor `(25 m/L)^p`: shorter spans, larger errors (0: none).
+    #[serde(default)]
+    pub span_exponent: f64,
+}
+
+impl FallbackSpread {
+    /// The standard deviation for `daf` on a span of `span_m`.
+    pub fn sd(&self, daf: f64, span_m: f64) -> f64 {
+        let f = if self.span_exponent != 0.0 && span_m > 0.0 {
+            (SPREAD_REFERENCE_SPAN_M / span_m).powf(self.span_exponent)
+        } else {
+            1.0
+        };
+        (self.s0 + self.s1 * (daf - 1.0).abs()) * f
+    }
 }
 
 /// `[best]`: how `daf_best` is made and what the alert reads.
@@ -137,29 +158,35 @@ impl Default for BestConfig {
             // separately (the simulated records carry the axles): it takes the known-axle
             // spread.
             il_known_axles_spread: FallbackSpread {
-                s0: 0.0223,
-                s1: 0.120,
+                s0: 0.0185,
+                s1: 0.0879,
+                span_exponent: 0.75,
             },
             il_speed_spread: FallbackSpread {
-                s0: 0.0223,
-                s1: 0.120,
+                s0: 0.0185,
+                s1: 0.0879,
+                span_exponent: 0.75,
             },
             il_deconvolution_spread: FallbackSpread {
-                s0: 0.0268,
-                s1: 0.211,
+                s0: 0.0245,
+                s1: 0.162,
+                span_exponent: 0.5,
             },
             no_inertia_factor: 2.0,
             modal_spread: FallbackSpread {
-                s0: 0.0014,
-                s1: 0.524,
+                s0: 0.0013,
+                s1: 0.503,
+                span_exponent: 0.5,
             },
             dls_spread: FallbackSpread {
-                s0: 0.0011,
-                s1: 0.554,
+                s0: 0.0013,
+                s1: 0.516,
+                span_exponent: 0.25,
             },
             strain_only_spread: FallbackSpread {
-                s0: 0.0475,
-                s1: 0.217,
+                s0: 0.0473,
+                s1: 0.204,
+                span_exponent: 0.25,
             },
         }
     }
@@ -190,6 +217,12 @@ impl BestConfig {
                 s.s1,
                 s.s1.is_finite() && s.s1 >= 0.0,
                 ">= 0",
+            );
+            c.check(
+                &format!("{key}.span_exponent"),
+                s.span_exponent,
+                s.span_exponent.is_finite() && (0.0..=3.0).contains(&s.span_exponent),
+                "in [0, 3]",
             );
         }
         c.into_errors()
@@ -315,7 +348,7 @@ impl BestStage {
         flags: &[&'static str],
     ) -> BestOutcome {
         let interval = daf.map(|d| {
-            let h = Z90 * (spread.s0 + spread.s1 * (d - 1.0).abs());
+            let h = Z90 * spread.sd(d, self.params.span_m);
             [d - h, d + h]
         });
         BestOutcome {
@@ -365,7 +398,7 @@ impl BestStage {
                     } else {
                         0.0
                     };
-                    let model_sd = k * (spread.s0 + spread.s1 * (d - 1.0).abs());
+                    let model_sd = k * spread.sd(d, self.params.span_m);
                     let h = Z90 * fit_sd.hypot(model_sd);
                     [d - h, d + h]
                 });
@@ -409,10 +442,14 @@ mod tests {
     fn a_fallback_interval_grows_with_the_increment() {
         let b = crate::signal::test_bridge(None);
         let s = BestStage::new(&b, &BestConfig::default(), &EstimatorConfig::default());
-        let sp = FallbackSpread { s0: 0.01, s1: 0.5 };
+        let sp = FallbackSpread {
+            s0: 0.01,
+            s1: 0.5,
+            span_exponent: 0.5,
+        };
         let o = s.single_instant(Some(1.1), "dls", sp, &[]);
         let [lo, hi] = o.interval.unwrap();
-        let h = 1.645 * (0.01 + 0.5 * 0.1);
+        let h = 1.645 * (0.01 + 0.5 * 0.1) * (25.0 / b.span_m).sqrt();
         assert!((hi - 1.1 - h).abs() < 1e-12 && (1.1 - lo - h).abs() < 1e-12);
         assert_eq!(s.single_instant(None, "dls", sp, &[]).interval, None);
     }
@@ -424,6 +461,7 @@ mod tests {
             modal_spread: FallbackSpread {
                 s0: f64::NAN,
                 s1: 0.1,
+                span_exponent: 0.0,
             },
             ..BestConfig::default()
         };
