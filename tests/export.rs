@@ -195,6 +195,16 @@ fn export_csv_reads_back_in_python_value_for_value() {
                     daf::agent::sink::utc(e["peak_time_ns"].as_u64().unwrap())
                 ),
                 "class" if e["class"].is_null() => assert_eq!(cell, ""),
+                "daf_best_low" => same(
+                    cell,
+                    &e["daf_best_interval"][0],
+                    &format!("event {} daf_best_low", e["event_id"]),
+                ),
+                "daf_best_high" => same(
+                    cell,
+                    &e["daf_best_interval"][1],
+                    &format!("event {} daf_best_high", e["event_id"]),
+                ),
                 c => same(cell, &e[c], &format!("event {} {c}", e["event_id"])),
             }
         }
@@ -214,13 +224,17 @@ fn export_csv_reads_back_in_python_value_for_value() {
             }
         }
     }
-    // Every column name is a JSON field (units by suffix) or says what it is.
+    // Every column name is a JSON field (units by suffix) or says what it is (a UTC time,
+    // an end of daf_best_interval).
     for c in daf::export::EVENT_COLUMNS
         .iter()
         .chain(&daf::export::ALERT_COLUMNS)
     {
         assert!(
-            events[0].get(*c).is_some() || alerts[0].get(*c).is_some() || c.ends_with("_utc"),
+            events[0].get(*c).is_some()
+                || alerts[0].get(*c).is_some()
+                || c.ends_with("_utc")
+                || (c.starts_with("daf_best_") && events[0].get("daf_best_interval").is_some()),
             "{c}"
         );
     }

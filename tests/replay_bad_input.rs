@@ -522,11 +522,23 @@ fn wav_replay_gives_the_same_events_as_the_mcap() {
     for (a, b) in w.events.iter().zip(&m.events) {
         for (k, va) in a.as_object().unwrap() {
             let vb = &b[k];
-            match (va.as_f64(), vb.as_f64()) {
-                (Some(x), Some(y)) if !va.is_u64() => assert!(
-                    (x - y).abs() <= 1e-6 * y.abs().max(1.0),
-                    "{k}: WAV {x} vs MCAP {y}"
-                ),
+            // Numbers, also inside arrays (daf_best_interval), to f32 precision.
+            let nums = |v: &serde_json::Value| -> Option<Vec<f64>> {
+                match v {
+                    serde_json::Value::Array(a) => a.iter().map(|x| x.as_f64()).collect(),
+                    x if !x.is_u64() => x.as_f64().map(|f| vec![f]),
+                    _ => None,
+                }
+            };
+            match (nums(va), nums(vb)) {
+                (Some(x), Some(y)) if x.len() == y.len() && !x.is_empty() => {
+                    for (x, y) in x.iter().zip(&y) {
+                        assert!(
+                            (x - y).abs() <= 1e-6 * y.abs().max(1.0),
+                            "{k}: WAV {x} vs MCAP {y}"
+                        );
+                    }
+                }
                 _ => assert_eq!(va, vb, "{k}"),
             }
         }

@@ -129,6 +129,7 @@ fn a_simulated_week_becomes_a_report_whose_figures_hold_the_events() {
             .filter_map(|e| match est {
                 "daf" => e.daf,
                 "daf_strain_only" => e.daf_strain_only,
+                "daf_best" => e.daf_best,
                 other => panic!("estimator {other} not in these events"),
             })
             .collect();

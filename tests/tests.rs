@@ -1,6 +1,7 @@
 //! Integration tests: one binary, a module per purpose.
 
 mod agent_accuracy;
+mod best;
 mod client;
 mod deploy;
 mod export;

@@ -179,7 +179,14 @@ mod tests {
             .cloned()
             .collect();
         assert_eq!(props, fields, "properties vs serialized fields");
-        assert_eq!(required, fields, "required vs serialized fields");
+        // Fields serialized only when present (`skip_serializing_if`) are not required.
+        let optional: BTreeSet<String> = ["speed_kmh", "axle_spacings_m"]
+            .into_iter()
+            .filter(|k| s["title"] == "daf.VehicleRecord" && fields.contains(*k))
+            .map(String::from)
+            .collect();
+        let must: BTreeSet<String> = fields.difference(&optional).cloned().collect();
+        assert_eq!(required, must, "required vs serialized fields");
     }
 
     #[test]

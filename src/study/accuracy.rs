@@ -702,7 +702,7 @@ mod tests {
             matched_events: 3,
             matched_truths: 3,
             scored: vec![
-                scored(1.05, 1.07, [1.0, 1.1]),
+                scored(1.05, 1.07, [1.0, 1.12]),
                 scored(1.20, 1.12, [1.08, 1.16]),
                 scored(1.12, 1.16, [1.11, 1.2]),
             ],
@@ -723,7 +723,8 @@ mod tests {
         let d = on("daf");
         assert_eq!((d.true_alerts, d.false_alerts, d.missed), (2, 0, 0));
         let p = on("probably");
-        // Low ends 1.0, 1.08, 1.11: one true alert (the 1.12 truth), the 1.20 missed.
+        // Low ends 1.0, 1.08, 1.11: one true alert (the 1.12 truth), the 1.20 missed; high
+        // ends 1.12, 1.16, 1.2: all three raised, the 1.05 truth falsely.
         assert_eq!((p.true_alerts, p.false_alerts, p.missed), (1, 0, 1));
         let q = on("possibly");
         assert_eq!((q.true_alerts, q.false_alerts, q.missed), (2, 1, 0));

@@ -690,8 +690,15 @@ mod tests {
         assert!(p.pending_events() >= 1);
         let tail = p.finish();
         assert_eq!(tail.len(), 2);
-        assert_eq!(tail[0].flags, vec!["accel_unavailable"]);
-        assert_eq!(tail[1].flags, vec!["truncated", "accel_unavailable"]);
+        // daf_best is still made from the strain, without the inertia removed (flagged).
+        assert_eq!(
+            tail[0].flags,
+            vec!["accel_unavailable", "best_no_acceleration"]
+        );
+        assert_eq!(
+            tail[1].flags,
+            vec!["truncated", "accel_unavailable", "best_no_acceleration"]
+        );
         assert_eq!(tail[1].event_id, 5);
         assert!(p.finish().is_empty());
     }
@@ -830,7 +837,10 @@ mod tests {
         }
         // No acceleration: the numbers that depend on it are JSON null.
         assert!(v["accel_at_peak_mps2"].is_null() && v["daf"].is_null());
-        assert_eq!(v["flags"], serde_json::json!(["accel_unavailable"]));
+        assert_eq!(
+            v["flags"],
+            serde_json::json!(["accel_unavailable", "best_no_acceleration"])
+        );
     }
 
     /// Moving point loads on a simply supported beam: first mode integrated (RK4, 10 kHz),
@@ -1013,27 +1023,46 @@ mod tests {
 
     #[test]
     fn alert_threshold_flags_events() {
+        use crate::agent::core::best_stage::AlertOn;
         // A tiny gauge distance makes M_dyn large against M_total: DAF well above 1.3.
-        let mut cfg = AgentConfig {
-            alert: AlertRule::Tmh7,
-            ..Default::default()
-        };
-        cfg.estimator.min_static_moment_nm = 0.0;
-        let mut b = bridge();
-        b.ei_nm2 = 2.0e9;
-        let mut p = Pipeline::new(cfg.compile(&b).unwrap());
-        assert!((p.alert_threshold_daf() - (1.0 + 0.05 * 130.0 / 40.0)).abs() < 1e-12);
-        let x = strain_signal(&test_humps(), 85.0, 0.1, 15);
-        let events = run(
-            &mut p,
-            &batches_of(&x, 50),
-            &accel_batches(85.0, 50, 0),
-            0.0,
-        );
-        for e in &events {
-            let over = e.daf.is_some_and(|d| d > p.alert_threshold_daf());
-            assert_eq!(e.flags.contains(&"over_alert_threshold".to_string()), over);
+        for on in [AlertOn::Daf, AlertOn::DafBest, AlertOn::Possibly] {
+            let mut cfg = AgentConfig {
+                alert: AlertRule::Tmh7,
+                ..Default::default()
+            };
+            cfg.estimator.min_static_moment_nm = 0.0;
+            cfg.best.alert_on = on;
+            let mut b = bridge();
+            b.ei_nm2 = 2.0e9;
+            let mut p = Pipeline::new(cfg.compile(&b).unwrap());
+            assert!((p.alert_threshold_daf() - (1.0 + 0.05 * 130.0 / 40.0)).abs() < 1e-12);
+            let x = strain_signal(&test_humps(), 85.0, 0.1, 15);
+            let events = run(
+                &mut p,
+                &batches_of(&x, 50),
+                &accel_batches(85.0, 50, 0),
+                0.0,
+            );
+            let mut over_n = 0;
+            for e in &events {
+                let value = match on {
+                    AlertOn::Daf => e.daf,
+                    AlertOn::DafBest => e.daf_best,
+                    _ => e.daf_best_interval.map(|i| i[1]),
+                };
+                let over = value.is_some_and(|d| d > p.alert_threshold_daf());
+                over_n += usize::from(over);
+                assert_eq!(
+                    e.flags.contains(&"over_alert_threshold".to_string()),
+                    over,
+                    "{on:?}"
+                );
+                assert_eq!(p.alert_for(e).is_some(), over, "{on:?}");
+            }
+            assert_eq!(p.counters().events_over_alert, over_n as u64, "{on:?}");
+            if on == AlertOn::Daf {
+                assert!(over_n > 0);
+            }
         }
-        assert!(p.counters().events_over_alert > 0);
     }
 }
