@@ -690,14 +690,15 @@ mod tests {
         assert!(p.pending_events() >= 1);
         let tail = p.finish();
         assert_eq!(tail.len(), 2);
-        // daf_best is still made from the strain, without the inertia removed (flagged).
+        // daf_best is still made from the strain, without the inertia removed (flagged); the
+        // truncated event is too short for the whole-event fit.
         assert_eq!(
             tail[0].flags,
             vec!["accel_unavailable", "best_no_acceleration"]
         );
         assert_eq!(
             tail[1].flags,
-            vec!["truncated", "accel_unavailable", "best_no_acceleration"]
+            vec!["truncated", "accel_unavailable", "best_failed"]
         );
         assert_eq!(tail[1].event_id, 5);
         assert!(p.finish().is_empty());
