@@ -21,6 +21,15 @@ pub enum Format {
     Jsonl,
 }
 
+/// Output format of the study commands that print rows (`daf validate`, `daf accuracy`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RowFormat {
+    /// A readable table.
+    Table,
+    /// One JSON object per row (JSON lines).
+    Json,
+}
+
 /// The local outputs shared by `daf replay` and `daf run`.
 #[derive(Debug, clap::Args)]
 pub struct OutputArgs {

@@ -4,6 +4,7 @@
 //! estimator of `config/dls/`) and prints one row per estimator and sensor setup as a table
 //! beside the thesis's 1.0396 / 1.0350 / 1.7 % / 11.5 %, or as JSON lines.
 
+use super::common::RowFormat as Format;
 use super::Failure;
 use crate::agent::core::config::AgentConfig;
 use crate::agent::core::estimate::EstimatorKind;
@@ -13,15 +14,6 @@ use crate::study::validate::{
 use crate::vbi::road::{RoadClass, RoadConvention, RoadSpec};
 use anyhow::Context;
 use std::path::{Path, PathBuf};
-
-/// Output format of `daf validate`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Format {
-    /// A table beside the thesis's figures.
-    Table,
-    /// One JSON object per estimator row (JSON lines).
-    Json,
-}
 
 /// Arguments of `daf validate`.
 #[derive(Debug, clap::Args)]

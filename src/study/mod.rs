@@ -28,6 +28,16 @@ use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 
+/// The 95th percentile of `v` (the smallest value with at least 95 % of `v` at or below it);
+/// NaN when `v` is empty.
+pub fn p95(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() as f64 * 0.95).ceil() as usize).clamp(1, v.len()) - 1]
+}
+
 /// Errors of a study.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {

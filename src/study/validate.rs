@@ -240,13 +240,7 @@ impl Tally {
         let v = &self.0;
         let n = v.len().max(1) as f64;
         let mean = |f: &dyn Fn(&VehicleTally) -> f64| -> f64 { v.iter().map(f).sum::<f64>() / n };
-        let mut abs: Vec<f64> = v.iter().map(|p| (p.1 - p.0).abs()).collect();
-        abs.sort_by(f64::total_cmp);
-        let p95 = if abs.is_empty() {
-            f64::NAN
-        } else {
-            abs[((abs.len() as f64 * 0.95).ceil() as usize).clamp(1, abs.len()) - 1]
-        };
+        let p95 = super::p95(v.iter().map(|p| (p.1 - p.0).abs()).collect());
         let daf_truth_mean = mean(&|p| p.0);
         let daf_est_mean = mean(&|p| p.1);
         ValidationRow {

@@ -49,6 +49,19 @@ pub enum WithoutSpeed {
     None,
 }
 
+impl WithoutSpeed {
+    /// As written in the configuration.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            WithoutSpeed::Modal => "modal",
+            WithoutSpeed::Dls => "dls",
+            WithoutSpeed::StrainOnly => "strain_only",
+            WithoutSpeed::IlDeconvolution => "il_deconvolution",
+            WithoutSpeed::None => "none",
+        }
+    }
+}
+
 /// Default of `[best] without_speed` (measured: docs/agent.md, `daf accuracy`).
 pub const DEFAULT_WITHOUT_SPEED: WithoutSpeed = WithoutSpeed::IlDeconvolution;
 
@@ -91,13 +104,13 @@ impl AlertOn {
 /// Default of `[best] alert_on` (measured: docs/agent.md, `daf accuracy`).
 pub const DEFAULT_ALERT_ON: AlertOn = AlertOn::DafBest;
 
-/// Reference span of [`FallbackSpread::span_exponent`], m.
+/// Reference span of [`Spread::span_exponent`], m.
 pub const SPREAD_REFERENCE_SPAN_M: f64 = 25.0;
 
 /// Spread of a method's DAF error: 90 % half-width `z·(s0 + s1·|daf − 1|)·(25 m/L)^p`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct FallbackSpread {
+pub struct Spread {
     /// Standard deviation of the DAF error at DAF 1 on a 25 m span.
     pub s0: f64,
     /// Growth of that standard deviation with the dynamic increment |DAF − 1|.
@@ -107,7 +120,7 @@ pub struct FallbackSpread {
     pub span_exponent: f64,
 }
 
-impl FallbackSpread {
+impl Spread {
     /// The standard deviation for `daf` on a span of `span_m`.
     pub fn sd(&self, daf: f64, span_m: f64) -> f64 {
         let f = if self.span_exponent != 0.0 && span_m > 0.0 {
@@ -131,19 +144,19 @@ pub struct BestConfig {
     pub alert_on: AlertOn,
     /// Spread of `il_known_axles` (a record with speed and axles), beside the fit's own
     /// standard error.
-    pub il_known_axles_spread: FallbackSpread,
+    pub il_known_axles_spread: Spread,
     /// Spread of `il_deconvolution_speed` (a record with the speed).
-    pub il_speed_spread: FallbackSpread,
+    pub il_speed_spread: Spread,
     /// Spread of `il_deconvolution` (speed searched).
-    pub il_deconvolution_spread: FallbackSpread,
+    pub il_deconvolution_spread: Spread,
     /// Factor on the spreads of a whole-event fit whose inertial moment was not removed.
     pub no_inertia_factor: f64,
     /// Spread of the `modal` fallback.
-    pub modal_spread: FallbackSpread,
+    pub modal_spread: Spread,
     /// Spread of the `dls` fallback.
-    pub dls_spread: FallbackSpread,
+    pub dls_spread: Spread,
     /// Spread of the `strain_only` fallback.
-    pub strain_only_spread: FallbackSpread,
+    pub strain_only_spread: Spread,
 }
 
 impl Default for BestConfig {
@@ -157,33 +170,33 @@ impl Default for BestConfig {
             // `scripts/calibrate-intervals.py F`). The speed-only case was not measured
             // separately (the simulated records carry the axles): it takes the known-axle
             // spread.
-            il_known_axles_spread: FallbackSpread {
+            il_known_axles_spread: Spread {
                 s0: 0.0185,
                 s1: 0.0879,
                 span_exponent: 0.75,
             },
-            il_speed_spread: FallbackSpread {
+            il_speed_spread: Spread {
                 s0: 0.0185,
                 s1: 0.0879,
                 span_exponent: 0.75,
             },
-            il_deconvolution_spread: FallbackSpread {
+            il_deconvolution_spread: Spread {
                 s0: 0.0245,
                 s1: 0.162,
                 span_exponent: 0.5,
             },
             no_inertia_factor: 2.0,
-            modal_spread: FallbackSpread {
+            modal_spread: Spread {
                 s0: 0.0013,
                 s1: 0.503,
                 span_exponent: 0.5,
             },
-            dls_spread: FallbackSpread {
+            dls_spread: Spread {
                 s0: 0.0013,
                 s1: 0.516,
                 span_exponent: 0.25,
             },
-            strain_only_spread: FallbackSpread {
+            strain_only_spread: Spread {
                 s0: 0.0473,
                 s1: 0.204,
                 span_exponent: 0.25,
@@ -344,7 +357,7 @@ impl BestStage {
         &self,
         daf: Option<f64>,
         method: &'static str,
-        spread: FallbackSpread,
+        spread: Spread,
         flags: &[&'static str],
     ) -> BestOutcome {
         let interval = daf.map(|d| {
@@ -442,7 +455,7 @@ mod tests {
     fn a_fallback_interval_grows_with_the_increment() {
         let b = crate::signal::test_bridge(None);
         let s = BestStage::new(&b, &BestConfig::default(), &EstimatorConfig::default());
-        let sp = FallbackSpread {
+        let sp = Spread {
             s0: 0.01,
             s1: 0.5,
             span_exponent: 0.5,
@@ -458,7 +471,7 @@ mod tests {
     fn bad_settings_are_named() {
         let c = BestConfig {
             no_inertia_factor: 0.5,
-            modal_spread: FallbackSpread {
+            modal_spread: Spread {
                 s0: f64::NAN,
                 s1: 0.1,
                 span_exponent: 0.0,
