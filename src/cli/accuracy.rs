@@ -2,19 +2,10 @@
 //! [`crate::study::accuracy`]). Parses the matrix, runs it on both cores and prints one row
 //! per estimator, vehicle-record setting and group as a table, or JSON lines.
 
-use super::common::load_config;
+use super::common::{load_config, RowFormat as Format};
 use super::Failure;
 use crate::study::accuracy::{self, AccuracyConfig, AccuracyError, AccuracyRow, Dim};
 use std::path::PathBuf;
-
-/// Output format of `daf accuracy`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Format {
-    /// Tables: estimators, then alerts.
-    Table,
-    /// One JSON object per row (JSON lines).
-    Json,
-}
 
 /// Arguments of `daf accuracy`.
 #[derive(Debug, clap::Args)]
@@ -44,9 +35,10 @@ pub struct Args {
     /// Alert thresholds (DAF) to score; those without positives in the truth are skipped.
     #[arg(long, value_delimiter = ',', default_value = "1.1,1.15,1.2,1.3")]
     pub thresholds: Vec<f64>,
-    /// Also print the rows grouped by these dimensions (span, fleet, road, noise, rate).
-    #[arg(long, value_enum, value_delimiter = ',')]
-    pub by: Vec<Dim>,
+    /// Also print the rows grouped by these dimensions (span, fleet, road, noise, rate);
+    /// `+` crosses dimensions into one grouping, e.g. `--by span,noise+rate`.
+    #[arg(long, value_delimiter = ',', value_parser = parse_dims)]
+    pub by: Vec<Dims>,
     /// Agent configuration to score (its `[best]`, `[estimator]`, `[detector]`); default:
     /// the defaults.
     #[arg(long)]
@@ -58,6 +50,22 @@ pub struct Args {
     /// estimate, interval): what the interval spreads are calibrated from.
     #[arg(long)]
     pub per_vehicle: Option<PathBuf>,
+}
+
+/// One grouping of `--by`: a dimension or several crossed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dims(pub Vec<Dim>);
+
+/// `noise+rate` → `[Noise, Rate]`.
+fn parse_dims(s: &str) -> Result<Dims, String> {
+    s.split('+')
+        .map(|d| {
+            <Dim as clap::ValueEnum>::from_str(d.trim(), true).map_err(|_| {
+                format!("`{d}`: expected span, fleet, road, noise or rate (`+` to cross)")
+            })
+        })
+        .collect::<Result<_, _>>()
+        .map(Dims)
 }
 
 /// Run `daf accuracy`.
@@ -74,7 +82,8 @@ pub fn run(args: Args) -> Result<(), Failure> {
         thresholds: args.thresholds.clone(),
         agent,
     };
-    let a = accuracy::run(&cfg, &args.by, |line| eprintln!("{line}")).map_err(|e| match e {
+    let by: Vec<Vec<Dim>> = args.by.iter().map(|d| d.0.clone()).collect();
+    let a = accuracy::run(&cfg, &by, |line| eprintln!("{line}")).map_err(|e| match e {
         AccuracyError::Config { .. } | AccuracyError::Simulate { .. } => Failure::config(e),
         AccuracyError::Replay { .. } => Failure::internal(e),
     })?;

@@ -13,11 +13,10 @@
 use crate::agent::core::best_stage::{AlertOn, WithoutSpeed};
 use crate::agent::core::config::AgentConfig;
 use crate::agent::replay::Replay;
-use crate::signal::{Event, Truth};
+use crate::signal::{match_truth, Event, Truth};
 use crate::simulate::{self, Outputs, Overrides, Scenario};
 use rayon::prelude::*;
 use serde::Serialize;
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// Errors of the accuracy matrix.
@@ -342,6 +341,10 @@ fn scenario_text(cell: &Cell, vehicles: u64, seed: u64) -> String {
     )
 }
 
+/// An event belongs to the truth record whose peak is nearest, within this, ns (as the
+/// terminal table's truth column and `daf validate`).
+const MATCH_WINDOW_NS: u64 = 2_000_000_000;
+
 /// The replays of one cell: (estimator key, what it found).
 type CellReplays = Vec<(Key, CellResult)>;
 
@@ -353,32 +356,34 @@ fn score(events: &[Event], truth: &[Truth], pick: impl Fn(&Event) -> Scored) -> 
     };
     let mut used = vec![false; truth.len()];
     for e in events {
-        let Some((i, _)) = truth
-            .iter()
-            .enumerate()
-            .filter(|(_, t)| t.peak_time_ns.abs_diff(e.peak_time_ns) <= 2_000_000_000)
-            .min_by_key(|(_, t)| t.peak_time_ns.abs_diff(e.peak_time_ns))
-        else {
+        let Some(t) = match_truth(truth, e, MATCH_WINDOW_NS) else {
             continue;
         };
         r.matched_events += 1;
+        let i = truth.iter().position(|x| std::ptr::eq(x, t)).unwrap_or(0);
         if used[i] {
             continue;
         }
         used[i] = true;
         let mut s = pick(e);
-        s.truth = truth[i].daf;
+        s.truth = t.daf;
         r.scored.push(s);
     }
     r.matched_truths = used.iter().filter(|u| **u).count();
     r
 }
 
-/// The alert values of a `daf_best` row (its own quantities; `daf` has its own row).
-fn alert_values(e: &Event) -> [Option<f64>; 4] {
-    let mut v = ALERT_ON.map(|on| on.value(e));
-    v[0] = None;
-    v
+/// A `daf_best` row's score of an event: the estimate, its interval and the alert values
+/// of its own quantities (`daf` has its own row).
+fn best_scored(e: &Event) -> Scored {
+    let mut alert_value = ALERT_ON.map(|on| on.value(e));
+    alert_value[0] = None;
+    Scored {
+        truth: f64::NAN,
+        est: e.daf_best,
+        interval: e.daf_best_interval,
+        alert_value,
+    }
 }
 
 fn run_cell(
@@ -451,15 +456,7 @@ fn run_cell(
                 }),
             ));
         }
-        out.push((
-            key("daf_best"),
-            score(&o.events, &o.truth, |e| Scored {
-                truth: f64::NAN,
-                est: e.daf_best,
-                interval: e.daf_best_interval,
-                alert_value: alert_values(e),
-            }),
-        ));
+        out.push((key("daf_best"), score(&o.events, &o.truth, best_scored)));
         if records == Records::None {
             for cand in [WithoutSpeed::Modal, WithoutSpeed::IlDeconvolution] {
                 if cand == cfg.agent.best.without_speed {
@@ -468,35 +465,13 @@ fn run_cell(
                 let mut a = cfg.agent.clone();
                 a.best.without_speed = cand;
                 let o = replay(a, records)?;
-                let name = format!(
-                    "daf_best[without_speed={}]",
-                    serde_json::to_value(cand)
-                        .ok()
-                        .and_then(|v| v.as_str().map(str::to_string))
-                        .unwrap_or_default()
-                );
-                out.push((
-                    key(&name),
-                    score(&o.events, &o.truth, |e| Scored {
-                        truth: f64::NAN,
-                        est: e.daf_best,
-                        interval: e.daf_best_interval,
-                        alert_value: alert_values(e),
-                    }),
-                ));
+                let name = format!("daf_best[without_speed={}]", cand.as_str());
+                out.push((key(&name), score(&o.events, &o.truth, best_scored)));
             }
         }
     }
     let _ = std::fs::remove_file(&rec);
     Ok(out)
-}
-
-fn p95(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[((v.len() as f64 * 0.95).ceil() as usize).clamp(1, v.len()) - 1]
 }
 
 fn row(
@@ -561,7 +536,7 @@ fn row(
         },
         estimated: est.len(),
         abs_err_mean: est.iter().map(|(s, d)| (d - s.truth).abs()).sum::<f64>() / n,
-        abs_err_p95: p95(est.iter().map(|(s, d)| (d - s.truth).abs()).collect()),
+        abs_err_p95: super::p95(est.iter().map(|(s, d)| (d - s.truth).abs()).collect()),
         bias: est.iter().map(|(s, d)| d - s.truth).sum::<f64>() / n,
         truth_increment_mean: est.iter().map(|(s, _)| s.truth - 1.0).sum::<f64>() / n,
         coverage,
@@ -569,10 +544,12 @@ fn row(
     }
 }
 
-/// Run the matrix; `progress` hears one line per cell.
+/// Run the matrix; rows for all cells, then for the groups of each entry of `by` (one
+/// dimension, or several crossed: `[Noise, Rate]` gives `noise=mems rate=1000 Hz`, ...);
+/// `progress` hears one line per cell.
 pub fn run(
     cfg: &AccuracyConfig,
-    by: &[Dim],
+    by: &[Vec<Dim>],
     progress: impl Fn(&str) + Sync,
 ) -> Result<Accuracy, AccuracyError> {
     for (key, bad) in [
@@ -629,23 +606,22 @@ pub fn run(
         }
     }
     let mut groups: Vec<(String, Vec<usize>)> = vec![("all".into(), (0..cells.len()).collect())];
-    for &d in by {
-        let mut g: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+    for dims in by {
+        // Groups in the order their first cell was simulated (spans and rates ascending as
+        // given, the rest as given on the command line).
+        let mut g: Vec<(String, Vec<usize>)> = Vec::new();
         for (i, c) in cells.iter().enumerate() {
-            g.entry(c.dim(d)).or_default().push(i);
-        }
-        // Spans and rates in numeric order.
-        let mut g: Vec<(String, Vec<usize>)> = g.into_iter().collect();
-        g.sort_by(|a, b| {
-            let num = |s: &str| s.split(' ').next().and_then(|x| x.parse::<f64>().ok());
-            match (num(&a.0), num(&b.0)) {
-                (Some(x), Some(y)) => x.total_cmp(&y),
-                _ => a.0.cmp(&b.0),
+            let label = dims
+                .iter()
+                .map(|&d| format!("{}={}", d.name(), c.dim(d)))
+                .collect::<Vec<_>>()
+                .join(" ");
+            match g.iter_mut().find(|(l, _)| *l == label) {
+                Some((_, idx)) => idx.push(i),
+                None => g.push((label, vec![i])),
             }
-        });
-        for (v, idx) in g {
-            groups.push((format!("{}={v}", d.name()), idx));
         }
+        groups.extend(g);
     }
     let mut rows = Vec::new();
     for (group, idx) in &groups {
