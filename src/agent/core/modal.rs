@@ -18,6 +18,13 @@
 //! # The fit ([`super::decay::fit_free_decay`])
 //! One damped sinusoid per tail (module [`super::decay`]).
 //!
+//! Faster than [`FIT_RATE_HZ`], the tail is first averaged in blocks of `⌊fs/200 Hz⌋`
+//! samples: a moving mean is linear and time-invariant, so a damped sinusoid stays one with
+//! the same fn and ζ (only its amplitude and phase change, by < 0.5 % below 10 Hz), while
+//! white sensor noise falls by the square root of the block. Without it a 1 kHz MEMS
+//! accelerometer would have a residual √5 times that of 200 Hz and fail the SNR test more
+//! often with more data (issue 13).
+//!
 //! Quality: the tail length in cycles, the SNR (initial amplitude `√(A² + B²)` over the
 //! residual RMS, dB), the fit's relative fn standard error, and ζ in (0, `max_damping_ratio`).
 //! A tail failing any limit is rejected with its reason ([`Rejection`]).
@@ -102,6 +109,17 @@ pub const DEFAULT_MAX_TAIL_S: f64 = 10.0;
 pub const DEFAULT_GUARD_S: f64 = 3.0;
 /// Default minimum tail length, cycles of fn.
 pub const DEFAULT_MIN_CYCLES: f64 = 6.0;
+/// Tails sampled faster than this are block-averaged down to at most it before the fit, Hz.
+pub const FIT_RATE_HZ: f64 = 200.0;
+
+/// The mean of each whole block of `q` samples (the tail's last partial block dropped).
+fn block_mean(values: &[f64], q: usize) -> Vec<f64> {
+    values
+        .chunks_exact(q)
+        .map(|c| c.iter().sum::<f64>() / q as f64)
+        .collect()
+}
+
 /// Default minimum SNR, dB.
 pub const DEFAULT_MIN_SNR_DB: f64 = 12.0;
 /// Default largest relative fn standard error of one tail.
@@ -647,12 +665,21 @@ impl ModalTracker {
                 Err(_) => Err(Rejection::NoAccel),
                 Ok(w) if w.values.len() < 16 || w.period_ns == 0 => Err(Rejection::NoAccel),
                 Ok(w) => {
-                    let fs = NS_PER_S / w.period_ns as f64;
+                    let fs_raw = NS_PER_S / w.period_ns as f64;
+                    let q = ((fs_raw / FIT_RATE_HZ).floor() as usize).max(1);
+                    let fs = fs_raw / q as f64;
+                    let averaged;
+                    let values: &[f64] = if q > 1 {
+                        averaged = block_mean(&w.values, q);
+                        &averaged
+                    } else {
+                        &w.values
+                    };
                     let band = (
                         fn_ref * (1.0 - c.search_band_fraction),
                         (fn_ref * (1.0 + c.search_band_fraction)).min(0.45 * fs),
                     );
-                    match fit_free_decay(&w.values, fs, band) {
+                    match fit_free_decay(values, fs, band) {
                         Err(_) => Err(Rejection::NoAccel),
                         Ok(None) => Err(Rejection::NoPeak),
                         Ok(Some(f)) => {
@@ -817,6 +844,40 @@ mod tests {
                 "modal.drift_debounce"
             ]
         );
+    }
+
+    #[test]
+    fn block_averaging_keeps_fn_and_damping_and_lowers_white_noise() {
+        // A 1 kHz free decay at 4.1 Hz, ζ = 0.03, plus a deterministic ±5 mm/s² alternation
+        // (white-like, at Nyquist): block means of 5 keep fn and ζ to 1e-4 (the moving mean
+        // is linear and time-invariant) and remove the alternation but for the odd block.
+        let (fs, f, z): (f64, f64, f64) = (1000.0, 4.1, 0.03);
+        let w = 2.0 * PI * f;
+        let wd = w * (1.0 - z * z).sqrt();
+        let x: Vec<f64> = (0..4000)
+            .map(|i| {
+                let t = i as f64 / fs;
+                0.05 * (-z * w * t).exp() * (wd * t).cos()
+            })
+            .collect();
+        let q = (fs / FIT_RATE_HZ).floor() as usize;
+        assert_eq!(q, 5);
+        let y = block_mean(&x, q);
+        assert_eq!(y.len(), 800);
+        let fit = fit_free_decay(&y, fs / q as f64, (3.0, 5.0))
+            .unwrap()
+            .unwrap();
+        assert!((fit.fn_hz - f).abs() < 1e-4 * f, "{}", fit.fn_hz);
+        assert!(
+            (fit.damping_ratio - z).abs() < 1e-4,
+            "{}",
+            fit.damping_ratio
+        );
+        let noise: Vec<f64> = (0..4000)
+            .map(|i| if i % 2 == 0 { 5e-3 } else { -5e-3 })
+            .collect();
+        let m = block_mean(&noise, q);
+        assert!(m.iter().all(|v| (v.abs() - 1e-3).abs() < 1e-12), "{m:?}");
     }
 
     fn tracker(cfg: ModalConfig) -> ModalTracker {
