@@ -41,6 +41,12 @@ pub struct Args {
     /// Sensor preset: none, mems, piezo (replaces the file's `[sensors]`).
     #[arg(long, value_name = "none|mems|piezo")]
     pub noise: Option<String>,
+    /// Strain sample rate, Hz (default 1000; replaces the file's `[rates] strain_hz`).
+    #[arg(long, value_name = "HZ")]
+    pub strain_hz: Option<f64>,
+    /// Acceleration sample rate, Hz (default 1000; replaces the file's `[rates] accel_hz`).
+    #[arg(long, value_name = "HZ")]
+    pub accel_hz: Option<f64>,
     /// Also write both sensor channels as 32-bit float WAV files with JSON sidecars here.
     #[arg(long, value_name = "DIR")]
     pub wav: Option<PathBuf>,
@@ -81,6 +87,8 @@ pub fn run(args: Args) -> Result<(), Failure> {
         road: args.road,
         seed: args.seed,
         noise: args.noise,
+        strain_hz: args.strain_hz,
+        accel_hz: args.accel_hz,
     };
     let base = args.scenario.as_deref().and_then(|p| p.parent()).map(|p| {
         if p.as_os_str().is_empty() {
