@@ -32,6 +32,12 @@ fn simulate(dir: &Path, name: &str, seed: u64, wav: bool) -> PathBuf {
         "none",
         "--seed",
         &seed,
+        // The damage of these tests is placed by byte offset and sample index in files of
+        // these rates (the simulator's defaults before issue 13's 1 kHz).
+        "--strain-hz",
+        "100",
+        "--accel-hz",
+        "200",
     ];
     if wav {
         args.extend_from_slice(&["--wav", s(&wav_dir)]);

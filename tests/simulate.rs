@@ -216,8 +216,9 @@ fn truth_daf_equals_the_solver_run_directly() {
         item_seed(seed, 0),
     )
     .unwrap();
-    let (num, den) = solver_step(10_000_000, 5_000_000);
-    assert_eq!((num, den), (5_000_000, 3));
+    // The default rates (1 kHz strain and acceleration) step the solver at 1 ms.
+    let (num, den) = solver_step(1_000_000, 1_000_000);
+    assert_eq!((num, den), (1_000_000, 1));
     let opts = SolverOptions {
         dt_s: num as f64 / den as f64 * 1e-9,
         tail_s: gap_s + 0.01,
@@ -327,7 +328,8 @@ fn counts_timestamps_drops_and_clock_offset() {
     let text = "seed = 3\nvehicles = 4\ngap_s = 1.5\ngap_jitter_s = 2.0\n\
                 [fleet]\nclass = \"sa5\"\n\
                 [sensors]\npreset = \"mems\"\ndrop_probability = 0.02\n\
-                accel_clock_offset_ns = 1500000\n";
+                accel_clock_offset_ns = 1500000\n\
+                [rates]\nstrain_hz = 100.0\naccel_hz = 200.0\n";
     let sc: Scenario = Scenario::from_toml(text, Path::new("lossy.toml")).unwrap();
     let plan = sc.resolve(&Overrides::default(), None).unwrap();
     let sum = simulate::run(
@@ -591,7 +593,7 @@ fn bad_inputs_give_one_clear_error_and_write_nothing() {
             &["preset", "tank"],
         ),
         ("bad rate", "[rates]\nstrain_hz = 300.0\n", &["rates.strain_hz"]),
-        ("bad batch", "[rates]\nbatch_s = 0.015\n", &["rates.batch_s"]),
+        ("bad batch", "[rates]\nbatch_s = 0.0155\n", &["rates.batch_s"]),
         (
             "bad sensor value",
             "[sensors]\npreset = \"mems\"\nstrain_noise_ue = -1.0\n",

@@ -27,10 +27,13 @@ use std::path::{Path, PathBuf};
 pub const DEFAULT_GAP_S: f64 = 8.0;
 /// Default start of the recording: 2026-01-01T00:00:00Z, ns (fixed so output reproduces).
 pub const DEFAULT_START_TIME_NS: u64 = 1_767_225_600_000_000_000;
-/// Default strain sample rate, Hz (see `docs/simulate.md` for why).
-pub const DEFAULT_STRAIN_HZ: f64 = 100.0;
+/// Default strain sample rate, Hz: 1 kHz, so the instant of peak strain is known to a
+/// fraction of a millisecond and the acceleration read there is right (issue 13: at 100 Hz
+/// the corresponding acceleration, and with it Eq. 8.4's DAF, read low; B-WIM practice is
+/// 512 Hz and up; `docs/simulate.md`).
+pub const DEFAULT_STRAIN_HZ: f64 = 1000.0;
 /// Default acceleration sample rate, Hz.
-pub const DEFAULT_ACCEL_HZ: f64 = 200.0;
+pub const DEFAULT_ACCEL_HZ: f64 = 1000.0;
 /// Default duration of one sample batch, s.
 pub const DEFAULT_BATCH_S: f64 = 0.1;
 /// Default stock span when no bridge is given, m.
@@ -265,9 +268,9 @@ pub struct FleetSection {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RatesSection {
-    /// Strain sample rate, Hz (default 100). 1e9/rate must be a whole number of ns.
+    /// Strain sample rate, Hz (default 1000). 1e9/rate must be a whole number of ns.
     pub strain_hz: Option<f64>,
-    /// Acceleration sample rate, Hz (default 200).
+    /// Acceleration sample rate, Hz (default 1000).
     pub accel_hz: Option<f64>,
     /// Duration of one sample batch, s (default 0.1): a whole number of samples of each.
     pub batch_s: Option<f64>,
@@ -295,6 +298,10 @@ pub struct Overrides {
     pub seed: Option<u64>,
     /// `--noise none|mems|piezo`: replaces `[sensors]` by the preset.
     pub noise: Option<String>,
+    /// `--strain-hz HZ`: replaces `[rates] strain_hz`.
+    pub strain_hz: Option<f64>,
+    /// `--accel-hz HZ`: replaces `[rates] accel_hz`.
+    pub accel_hz: Option<f64>,
 }
 
 /// One vehicle of the plan.
@@ -466,6 +473,12 @@ impl Scenario {
         }
         if let Some(v) = ov.speed_kmh {
             self.speed_kmh = Some(v);
+        }
+        if let Some(v) = ov.strain_hz {
+            self.rates.strain_hz = Some(v);
+        }
+        if let Some(v) = ov.accel_hz {
+            self.rates.accel_hz = Some(v);
         }
         if let Some(r) = &ov.road {
             if r.eq_ignore_ascii_case("smooth") {
