@@ -73,10 +73,14 @@ fn worst(p: &[(&Event, &Truth)]) -> Errors {
 }
 
 #[test]
-fn isolated_bd7_noise_free_default_rates() {
-    // Default sensor rates: strain 100 Hz, accel 200 Hz.
+fn isolated_bd7_noise_free_100_200_hz() {
+    // Strain 100 Hz, accel 200 Hz (the simulator's defaults before issue 13). The moment is
+    // fine at these rates; the acceleration at the peak is not: the peak instant is known
+    // only to a few ms, and the acceleration there changes by up to ~30 mm/s² per ms on
+    // the 10 m span (measured worst 0.063 / 0.021 / 0.007 m/s² on 10 / 25 / 40 m, against
+    // 1e-5 at 1 kHz below: why the simulator now defaults to 1 kHz).
     let dir = tempfile::tempdir().unwrap();
-    for (span, seed) in [(10, 101), (25, 202), (40, 303)] {
+    for (span, seed, accel_bound) in [(10, 101, 0.08), (25, 202, 0.03), (40, 303, 0.01)] {
         let f = simulate_scenario(
             dir.path(),
             &format!("d{span}"),
@@ -97,17 +101,23 @@ fn isolated_bd7_noise_free_default_rates() {
             w.moment * 100.0
         );
         assert!(
-            w.time_ns <= 10_000_000,
+            w.time_ns <= 5_000_000,
             "{span} m: peak time off by {} ms",
             w.time_ns as f64 / 1e6
+        );
+        assert!(
+            w.accel < accel_bound,
+            "{span} m: accel at peak off by {} m/s² (bound {accel_bound})",
+            w.accel
         );
     }
 }
 
 #[test]
 fn isolated_bd7_noise_free_1khz_corresponding_acceleration() {
-    // 0.003 m/s² needs the peak instant to a fraction of a millisecond: the acceleration at
-    // the peak changes by ~7 mm/s² per ms on a 25 m span. 1 kHz strain and acceleration.
+    // 1 kHz strain and acceleration (the simulator's defaults): the interpolated peak instant
+    // is within a few µs of the solver's (measured worst 0.004 ms), so the acceleration read
+    // there is the truth's to 1e-5 m/s² (measured) and the total moment to 0.09 %.
     let dir = tempfile::tempdir().unwrap();
     for (span, seed) in [(10, 11), (25, 22), (40, 33)] {
         let f = simulate_scenario(
@@ -127,16 +137,16 @@ fn isolated_bd7_noise_free_1khz_corresponding_acceleration() {
             w.moment * 100.0
         );
         assert!(
-            w.accel < 0.003,
+            w.accel < 1e-4,
             "{span} m: accel at peak off by {} m/s²",
             w.accel
         );
         assert!(
-            w.time_ns <= 1_000_000,
+            w.time_ns <= 50_000,
             "{span} m: peak time off by {} ms",
             w.time_ns as f64 / 1e6
         );
-        assert!(w.moment < 0.01);
+        assert!(w.moment < 0.0015, "{span} m: moment off by {}", w.moment);
     }
 }
 
@@ -236,12 +246,25 @@ fn mems_noise_and_drift_detection_complete_filter_comparison() {
     );
 }
 
+// Bounds of dls_method_over_200_vehicles_beside_the_truth. Measured (1 kHz, noise-free):
+// the agent's DAF minus the same signature on the truth, mean +0.00000, worst 0.00037, for
+// both signatures; Eq. 8.4's mean DAF minus the truth's +0.0002 (1.1009 vs 1.1006), whose
+// standard error over these 210 vehicles is 0.0033 (so 0.01 ≈ 3 SE: Eq. 8.4 was fitted to
+// another population, and its mean error is a property of the population, not of the
+// agent). Before issue 13 the bound was 0.05 and the error at 100/200 Hz −0.007.
+const SF_BIAS_MAX: f64 = 1e-4;
+const SF_WORST_MAX: f64 = 1e-3;
+const EQ84_BIAS_MAX: f64 = 0.01;
+
 #[test]
 fn dls_method_over_200_vehicles_beside_the_truth() {
     // The thesis (Section 8.6.1): mean DAF 1.0396 (VBI) vs 1.0350 (DLS), static-moment error
     // mean 1.7 %, max 11.5 %. Here: 210 BD7 over short, medium and long stock spans, with
     // Eq. 8.4 and with the signature refitted to this solver (config/dls/bd7-fitted.toml,
-    // from a 21 700-crossing study; its regeneration command is in the file).
+    // from a 21 700-crossing study; its regeneration command is in the file). 1 kHz sensors,
+    // noise-free. The independent answer for each signature is the same signature applied
+    // to the truth (the solver's total moment and acceleration at its peak, the thesis's
+    // own setup): the agent must reproduce it, vehicle by vehicle, to what sensing allows.
     let fitted_text = std::fs::read_to_string("config/dls/bd7-fitted.toml").unwrap();
     let fitted = AgentConfig::from_toml_str(&fitted_text).unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -258,15 +281,23 @@ fn dls_method_over_200_vehicles_beside_the_truth() {
         files.push(simulate_scenario(
             dir.path(),
             &format!("p{span}"),
-            &scenario(span, 30, seed, "none", 100.0, 200.0),
+            &scenario(span, 30, seed, "none", 1000.0, 1000.0),
         ));
     }
     for (name, cfg) in [("Eq. 8.4", AgentConfig::default()), ("fitted", fitted)] {
+        let dls = cfg
+            .estimator
+            .dls
+            .unwrap_or(daf::signal::DlsCoefficients::EQ_8_4);
+        let mut vs_sensor_free: Vec<f64> = Vec::new();
         let mut all = Vec::new();
         for f in &files {
             let o = replay_file(f, cfg.clone());
             for (e, t) in pairs(&o, name) {
                 if let Some(d) = e.daf {
+                    let m_dyn = dls.dynamic_moment_nm(t.accel_at_peak_mps2, e.fn_hz);
+                    let sensor_free = t.total_moment_nm / (t.total_moment_nm - m_dyn);
+                    vs_sensor_free.push(d - sensor_free);
                     all.push((
                         d,
                         t.daf,
@@ -289,6 +320,25 @@ fn dls_method_over_200_vehicles_beside_the_truth() {
             errs[n * 95 / 100],
             errs[n - 1]
         );
+        let d: Vec<f64> = all.iter().map(|p| p.0 - p.1).collect();
+        let d_mean = mean(d.iter().copied());
+        let se = (d.iter().map(|x| (x - d_mean).powi(2)).sum::<f64>()
+            / ((n - 1) as f64 * n as f64))
+            .sqrt();
+        eprintln!("  {name}: mean DAF − truth {d_mean:+.5}, its standard error {se:.5}");
+        let sf_bias = mean(vs_sensor_free.iter().copied());
+        let sf_worst = vs_sensor_free.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        eprintln!(
+            "  {name} through the agent vs the same signature on the truth (sensor-free): mean {sf_bias:+.5}, worst |{sf_worst:.5}|"
+        );
+        assert!(
+            sf_bias.abs() < SF_BIAS_MAX,
+            "{name}: mean {sf_bias} vs the sensor-free DAF"
+        );
+        assert!(
+            sf_worst < SF_WORST_MAX,
+            "{name}: worst {sf_worst} vs the sensor-free DAF"
+        );
         if name == "fitted" {
             // Issue 4: with a signature fitted to our own solver the mean is within 0.5 %.
             assert!(
@@ -297,7 +347,7 @@ fn dls_method_over_200_vehicles_beside_the_truth() {
             );
         } else {
             assert!(
-                (est - tru).abs() < 0.05,
+                (est - tru).abs() < EQ84_BIAS_MAX,
                 "Eq. 8.4: mean DAF {est} vs truth {tru}"
             );
         }

@@ -299,6 +299,7 @@ fn skipping_the_bridge_at_rest_changes_nothing() {
 #[test]
 fn stock_frequencies_match_table_5_11_and_eq_8_5() {
     let mut worst_table: f64 = 0.0;
+    let (mut worst_eq, mut worst_higher): (f64, f64) = (0.0, 0.0);
     for b in stock::STOCK.iter() {
         let beam = Beam::new(&b.beam_spec()).unwrap();
         let f = beam.frequencies_hz();
@@ -306,15 +307,18 @@ fn stock_frequencies_match_table_5_11_and_eq_8_5() {
         let rel_eq = (f[0] - eq85).abs() / eq85;
         let rel_table = (f[0] - b.fn_hz).abs() / b.fn_hz;
         worst_table = worst_table.max(rel_table);
+        worst_eq = worst_eq.max(rel_eq);
+        // 20 Hermite elements: mode 1 to 4.2e-7 at worst (measured), modes 2–4 to 1.1e-4.
         assert!(
-            rel_eq < 0.01,
+            rel_eq < 1e-6,
             "{} m: FE f1 {:.4} vs Eq. 8.5 {:.4}",
             b.span_m,
             f[0],
             eq85
         );
+        // Table 5.11 prints fn to 2–3 decimals; worst 0.35 % (measured).
         assert!(
-            rel_table < 0.01,
+            rel_table < 0.005,
             "{} m: FE f1 {:.4} vs Table 5.11 {}",
             b.span_m,
             f[0],
@@ -324,8 +328,9 @@ fn stock_frequencies_match_table_5_11_and_eq_8_5() {
             let exact = (n as f64 * PI / b.span_m).powi(2) * (b.ei_nm2 / b.mass_per_m_kg).sqrt()
                 / (2.0 * PI);
             let rel = (f[n - 1] - exact).abs() / exact;
+            worst_higher = worst_higher.max(rel);
             assert!(
-                rel < 0.01,
+                rel < 3e-4,
                 "{} m mode {n}: {} vs {exact}",
                 b.span_m,
                 f[n - 1]
@@ -333,7 +338,7 @@ fn stock_frequencies_match_table_5_11_and_eq_8_5() {
         }
     }
     eprintln!(
-        "stock: worst FE f1 vs Table 5.11: {:.3} %",
+        "stock: worst FE f1 vs Table 5.11: {:.3} %; vs Eq. 8.5: {worst_eq:.3e}; modes 2-4 vs exact: {worst_higher:.3e}",
         worst_table * 100.0
     );
 }
@@ -353,22 +358,29 @@ fn sa6_axle_group_spacing_experiment_section_6_4_1() {
     let b = sa6_case(4.0, 7.1);
     let c = sa6_case(5.7, 7.1);
     eprintln!(
-        "Section 6.4.1 (ours vs thesis): A DAF {:.3} (1.01) a {:.3} (0.01); B {:.3} (1.046) a {:.3} (0.048); C {:.3} (1.057) a {:.3} (0.058)",
+        "Section 6.4.1 (ours vs thesis): A DAF {:.4} (1.01) a {:.4} (0.01); B {:.4} (1.046) a {:.4} (0.048); C {:.4} (1.057) a {:.4} (0.058)",
         a.0, a.1, b.0, b.1, c.0, c.1
     );
     assert!(
         a.0 < b.0 && b.0 < c.0,
         "expected DAF A < B < C, got {a:?} {b:?} {c:?}"
     );
-    // Regression bound against the thesis's figures (they agree to about 0.001 today).
-    for (ours, daf, acc) in [(a, 1.01, 0.01), (b, 1.046, 0.048), (c, 1.057, 0.058)] {
+    // Against the thesis's printed figures: half their last printed digit (1.01 and 0.01 are
+    // printed to 2 decimals, the rest to 3) plus what our solver and the thesis's differ by
+    // (measured: DAF +0.001 to +0.002, acceleration +0.001 in every case; ours 1.011/0.011,
+    // 1.048/0.049, 1.058/0.059), so a change of 0.003 in DAF or 0.002 m/s² fails.
+    for (ours, daf, acc, half_digit) in [
+        (a, 1.01, 0.01, 0.005),
+        (b, 1.046, 0.048, 0.0005),
+        (c, 1.057, 0.058, 0.0005),
+    ] {
         assert!(
-            (ours.0 - daf).abs() < 0.01,
+            (ours.0 - daf).abs() < half_digit + 0.0025,
             "DAF {} vs thesis {daf}",
             ours.0
         );
         assert!(
-            (ours.1 - acc).abs() < 0.005,
+            (ours.1 - acc).abs() < half_digit + 0.0015,
             "accel {} vs thesis {acc}",
             ours.1
         );
