@@ -270,3 +270,105 @@ fn vransko_mean_daf_under_the_thesis_road_convention_is_the_thesiss() {
         "as in the thesis, Eq. 8.4 ({thesis_est:.4}) should read below the VBI ({thesis:.4})"
     );
 }
+
+/// Runs a study config (TOML text) in `dir` through the library and returns its rows.
+fn study_rows(dir: &std::path::Path, name: &str, toml_text: &str) -> Vec<daf::study::Row> {
+    let cfg_path = dir.join(format!("{name}.toml"));
+    std::fs::write(&cfg_path, toml_text).unwrap();
+    let cfg = daf::study::StudyConfig::from_file(&cfg_path).unwrap();
+    let out = dir.join(name);
+    daf::study::run(&cfg, &out, daf::study::Shard::ALL, |_, _| {}).unwrap();
+    let merged = daf::study::merge(&cfg, &out).unwrap();
+    daf::study::read_study(&merged).unwrap()
+}
+
+/// The thesis road (Eq. 3.29 as printed, class A): the last table of a study file.
+const THESIS_ROAD: &str = "[road]\nkind = \"iso8608\"\nclass = \"A\"\nconvention = \"thesis\"\n";
+
+#[test]
+fn thirty_one_bridges_fifty_bd7_choose_k2_and_fit_within_the_full_studys_band() {
+    // Issue 13, item 6: a deterministic small study pinned against the full one. The full
+    // study is 31 × 700 BD7 under the thesis road (config/studies/bd7-stock-thesis-road.toml
+    // with crossings_per_bridge = 700; docs/dls.md): k = 2, a = 2.1888e7, b = −0.01198, the
+    // mean over the 31 spans of the per-span r (Table 8.1) 0.9306. Six 31 × 50 studies on
+    // seeds 1–6 (the tuning seeds) gave k = 2 every time, a SD 4.11e5, b SD 0.00098, mean r
+    // 0.925 SD 0.004 (r of 50 pairs is biased low by about 0.005). Bands: ±4 SD (mean r:
+    // ±4 SD plus that bias). This runs seed 7. The thesis's Eq. 8.4 (a = 1.81e7,
+    // b = −0.0171) and its Table 8.1 (r 0.66–0.88) lie outside these bands: docs/dls.md
+    // gives the measured reasons.
+    let d = tempfile::tempdir().unwrap();
+    let rows = study_rows(
+        d.path(),
+        "s50",
+        &format!("class = \"bd7\"\ncrossings_per_bridge = 50\nseed = 7\n{THESIS_ROAD}"),
+    );
+    assert_eq!(rows.len(), 31 * 50);
+    let s = daf::study::fit::summarise(&rows, None).unwrap();
+    let f = s.chosen();
+    let r_mean = s.correlations.iter().map(|c| c.1).sum::<f64>() / s.correlations.len() as f64;
+    eprintln!(
+        "31 × 50 BD7, thesis road, seed 7: k = {} (CV RMSE {:?} kN·m), a = {:.4e} [{:.4e}–{:.4e}], b = {:+.5} [{:+.5}–{:+.5}], mean r {:.4}",
+        s.best_k,
+        s.fits.iter().map(|f| (f.mean_rmse / 1e3 * 10.0).round() / 10.0).collect::<Vec<_>>(),
+        f.a,
+        f.a_ci.0,
+        f.a_ci.1,
+        f.b,
+        f.b_ci.0,
+        f.b_ci.1,
+        r_mean
+    );
+    assert_eq!(s.best_k, 2, "k = 2 wins by CV RMSE, as in Table 8.2");
+    assert_eq!(f.k, 2);
+    assert_eq!(f.clusters, 31);
+    assert!(
+        (f.a - 2.1888e7).abs() < 4.0 * 4.11e5,
+        "a = {:.4e}, full study 2.1888e7 ± {:.3e}",
+        f.a,
+        4.0 * 4.11e5
+    );
+    assert!(
+        (f.b - -0.01198).abs() < 4.0 * 0.00098,
+        "b = {:.5}, full study −0.01198 ± {:.5}",
+        f.b,
+        4.0 * 0.00098
+    );
+    assert!(
+        (r_mean - 0.9306).abs() < 4.0 * 0.004 + 0.005,
+        "mean per-span r {r_mean:.4}, full study 0.9306 ± 0.021"
+    );
+    // The bootstrap over bridges is wider than pooled OLS (crossings on one bridge share
+    // its fn, so they are not independent).
+    assert!(f.a_ci.1 - f.a_ci.0 > f.a_ci_ols.1 - f.a_ci_ols.0);
+    // Eq. 8.4's a lies outside this population's interval (docs/dls.md says why).
+    assert!(f.a_ci.0 > 1.83e7, "a interval {:?}", f.a_ci);
+}
+
+#[test]
+fn damping_sensitivity_on_medium_spans_is_section_7_4s() {
+    // Section 7.4: the mean DAF rises by a mean factor of 1.009 from 3 % to 1 % bridge
+    // damping and 1.004 to 2 % (max 1.0114, at 35 m). Tuned on seed 2026 (31 × 100 BD7,
+    // docs/dls.md): 25 m 1.0090 / 1.0041, 35 m 1.0090 / 1.0047, every span from 21 to 40 m
+    // within 1.0077–1.0105 / 1.0037–1.0059 (the 10–20 m spans are more sensitive, up to
+    // 1.022: docs/dls.md). Same vehicles and roads at every damping (paired). Seed 8 here.
+    let d = tempfile::tempdir().unwrap();
+    let mean_daf = |zeta: f64| -> f64 {
+        let rows = study_rows(
+            d.path(),
+            &format!("z{zeta}"),
+            &format!(
+                "class = \"bd7\"\ncrossings_per_bridge = 40\nseed = 8\nspans_m = [25.0, 35.0]\n\
+                 damping_ratio = {zeta}\n{THESIS_ROAD}"
+            ),
+        );
+        rows.iter().map(|r| r.daf).sum::<f64>() / rows.len() as f64
+    };
+    let (d1, d2, d3) = (mean_daf(0.01), mean_daf(0.02), mean_daf(0.03));
+    let (r1, r2) = (d1 / d3, d2 / d3);
+    eprintln!(
+        "25 and 35 m, 80 BD7, seed 8: mean DAF {d1:.4} (1 %), {d2:.4} (2 %), {d3:.4} (3 %): factors {r1:.4} and {r2:.4} (thesis 1.009 and 1.004)"
+    );
+    assert!((r1 - 1.009).abs() < 0.003, "1 % / 3 %: {r1:.4}");
+    assert!((r2 - 1.004).abs() < 0.002, "2 % / 3 %: {r2:.4}");
+    assert!(r1 > r2 && r2 > 1.0);
+}
