@@ -623,6 +623,79 @@ fn rss_kb(pid: u32) -> Option<u64> {
 #[test]
 #[ignore]
 fn live_soak_one_hour_at_60x_real_time() {
+    soak(false);
+}
+
+/// Issue 15, item 7: the same soak with the live view open in five clients (each follows
+/// `/api/live` and fetches the trace of every event it is told of, as the page does) and
+/// `/metrics` scraped every second:
+/// `cargo test --test integration live_soak_with_web -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn live_soak_with_web_clients_and_metrics_every_second() {
+    soak(true);
+}
+
+/// One plain HTTP/1.1 GET with `Connection: close`: (status, body, time to the last byte).
+fn http_get(port: u16, path: &str) -> Option<(u16, String, Duration)> {
+    use std::io::Write;
+    let t0 = Instant::now();
+    let mut tcp = TcpStream::connect(("127.0.0.1", port)).ok()?;
+    tcp.set_read_timeout(Some(Duration::from_secs(10))).ok()?;
+    write!(tcp, "GET {path} HTTP/1.1\r\nHost: daf\r\nConnection: close\r\n\r\n").ok()?;
+    let mut raw = Vec::new();
+    tcp.read_to_end(&mut raw).ok()?;
+    let text = String::from_utf8_lossy(&raw).into_owned();
+    let status = text.get(9..12)?.parse().ok()?;
+    let body = text.split_once("\r\n\r\n").map(|x| x.1.to_string()).unwrap_or_default();
+    Some((status, body, t0.elapsed()))
+}
+
+/// A page-like client: follows `/api/live` and fetches `/api/events/{id}/trace` for every
+/// `event` message; counts (events seen, traces fetched with 200) until `stop`.
+fn page_client(
+    port: u16,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+) -> std::thread::JoinHandle<(u64, u64)> {
+    std::thread::spawn(move || {
+        use std::io::{BufRead, Write};
+        let (mut events, mut traces) = (0u64, 0u64);
+        let Ok(mut tcp) = TcpStream::connect(("127.0.0.1", port)) else {
+            return (0, 0);
+        };
+        tcp.set_read_timeout(Some(Duration::from_millis(500))).unwrap();
+        write!(
+            tcp,
+            "GET /api/live HTTP/1.1\r\nHost: daf\r\nAccept: text/event-stream\r\n\r\n"
+        )
+        .unwrap();
+        let mut r = std::io::BufReader::new(tcp);
+        let mut line = String::new();
+        let mut in_event = false;
+        while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            line.clear();
+            match r.read_line(&mut line) {
+                Ok(0) => break,
+                Ok(_) => {}
+                Err(_) => continue, // read timeout: look at `stop` again
+            }
+            let l = line.trim_end();
+            if l == "event: event" || l == "event:event" {
+                in_event = true;
+            } else if in_event && l.starts_with("id:") {
+                in_event = false;
+                events += 1;
+                let id = l[3..].trim();
+                if let Some((200, _, _)) = http_get(port, &format!("/api/events/{id}/trace")) {
+                    traces += 1;
+                }
+            }
+        }
+        (events, traces)
+    })
+}
+
+fn soak(web: bool) {
     if !python_ready() {
         return;
     }
@@ -630,12 +703,41 @@ fn live_soak_one_hour_at_60x_real_time() {
     // The helper simulates on the 25 m stock bridge, noise-free; the scenario gives the
     // traffic (120 BD7, ~30 s apart: one hour).
     // With the journal and a results directory that rotates every 16 KiB (a few files).
-    let mut live = Live::start_with(
-        &["--scenario", scen.to_str().unwrap()],
-        "\n[journal]\ndir = \"{dir}/journal\"\n\n[results]\ndir = \"{dir}/results\"\nmax_bytes = 16384\n",
-        120,
-        120,
-    );
+    let http_port = free_port();
+    let mut extra = "\n[journal]\ndir = \"{dir}/journal\"\n\n[results]\ndir = \"{dir}/results\"\nmax_bytes = 16384\n".to_string();
+    if web {
+        extra.push_str(&format!("\n[http]\nlisten = \"127.0.0.1:{http_port}\"\n"));
+    }
+    let mut live = Live::start_with(&["--scenario", scen.to_str().unwrap()], &extra, 120, 120);
+    let web_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let mut clients = Vec::new();
+    let mut scraper = None;
+    if web {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while http_get(http_port, "/healthz").is_none() {
+            assert!(Instant::now() < deadline, "no HTTP on {http_port}");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        for _ in 0..5 {
+            clients.push(page_client(http_port, web_stop.clone()));
+        }
+        let stop = web_stop.clone();
+        scraper = Some(std::thread::spawn(move || {
+            let (mut ok, mut worst) = (0u64, Duration::ZERO);
+            let mut times = Vec::new();
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                if let Some((200, body, t)) = http_get(http_port, "/metrics") {
+                    if body.contains("# EOF") || body.contains("# TYPE") {
+                        ok += 1;
+                    }
+                    worst = worst.max(t);
+                    times.push(t);
+                }
+                std::thread::sleep(Duration::from_secs(1));
+            }
+            (ok, worst, times)
+        }));
+    }
     let o = Command::new(BIN)
         .args(["replay", "--format", "jsonl"])
         .arg(&live.rec)
@@ -712,6 +814,21 @@ fn live_soak_one_hour_at_60x_real_time() {
     eprintln!("SOAK results: {} files, {} events", files.len(), ids.len());
     assert!(files.len() >= 2, "rotated: {files:?}");
     assert_eq!(ids, (1..=expected as u64).collect::<Vec<_>>());
+    if web {
+        web_stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        let (scrapes, worst, mut times) = scraper.unwrap().join().unwrap();
+        times.sort();
+        let per_client: Vec<(u64, u64)> = clients.into_iter().map(|c| c.join().unwrap()).collect();
+        eprintln!(
+            "SOAK web: 5 page clients saw (events, traces) {per_client:?} of {expected}; /metrics scraped {scrapes} times, median {:?}, worst {worst:?}",
+            times.get(times.len() / 2)
+        );
+        assert!(scrapes as f64 >= 0.8 * wall.as_secs_f64(), "{scrapes} scrapes in {wall:?}");
+        for (e, t) in per_client {
+            assert_eq!(e, expected as u64, "a page client missed events");
+            assert_eq!(t, expected as u64, "a page client missed traces");
+        }
+    }
 }
 
 /// Whether this machine lets a test mount a private tmpfs (`unshare -rm`: root, or
