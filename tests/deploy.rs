@@ -345,11 +345,14 @@ fn zenohd_storage_config_loads_with_its_storages() {
 fn foxglove_layout_topics_are_the_recordings_topics() {
     let text = std::fs::read_to_string(deploy("foxglove-layout.json")).unwrap();
     let layout: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let topic_of = |path: &str| path.split('.').next().unwrap().to_string();
     let mut topics = Vec::new();
     for panel in layout["configById"].as_object().unwrap().values() {
         for p in panel["paths"].as_array().into_iter().flatten() {
-            let path = p["value"].as_str().unwrap();
-            topics.push(path.split('.').next().unwrap().to_string());
+            topics.push(topic_of(p["value"].as_str().unwrap()));
+        }
+        if let Some(x) = panel["xAxisPath"]["value"].as_str() {
+            topics.push(topic_of(x));
         }
         if let Some(t) = panel["topicPath"].as_str() {
             topics.push(t.to_string());
@@ -364,16 +367,47 @@ fn foxglove_layout_topics_are_the_recordings_topics() {
         keys::truth_series(&id),
         keys::events(&id),
         keys::alerts(&id),
+        keys::evidence(&id),
     ]
     .iter()
     .map(|k| keys::topic(k))
     .collect();
+    // The layout's scripts (full-rate samples of each batch): their outputs are topics too,
+    // made from the recordings' own.
+    let mut scripts = Vec::new();
+    for node in layout["userNodes"]
+        .as_object()
+        .into_iter()
+        .flat_map(|m| m.values())
+    {
+        let src = node["sourceCode"].as_str().unwrap();
+        let quoted = |line: &str| line.split('"').nth(1).unwrap().to_string();
+        let input = src
+            .lines()
+            .find(|l| l.starts_with("export const inputs"))
+            .map(quoted)
+            .unwrap();
+        assert!(known.contains(&input), "script input {input}: {known:?}");
+        let output = src
+            .lines()
+            .find(|l| l.starts_with("export const output"))
+            .map(quoted)
+            .unwrap();
+        assert!(output.starts_with("/studio_script/"), "{output}");
+        scripts.push(output);
+    }
+    known.extend(scripts.iter().cloned());
     known.sort();
     for t in &topics {
         assert!(known.contains(t), "{t} is not a topic of {id}: {known:?}");
     }
-    for k in [keys::strain(&id), keys::accel(&id), keys::events(&id)] {
+    for k in [keys::events(&id), keys::evidence(&id)] {
         assert!(topics.contains(&keys::topic(&k)), "{k} not shown");
+    }
+    // Strain and acceleration at full rate: through the scripts, every sample at its time.
+    for s in ["strain", "accel"] {
+        let out = format!("/studio_script/{s}_full_rate");
+        assert!(topics.contains(&out), "{out} not plotted");
     }
 }
 

@@ -64,6 +64,7 @@ fn every_key_expression_and_topic_is_in_the_interface() {
         keys::events(id),
         keys::alerts(id),
         keys::status(id),
+        keys::events_history(id),
         keys::alive(id),
         keys::vehicles(id),
         keys::temperature(id),
@@ -74,10 +75,12 @@ fn every_key_expression_and_topic_is_in_the_interface() {
     assert!(m.is_empty(), "keys missing from §2: {m:?}");
     // Recordings carry each key (but status and alive) as a topic with a leading `/`.
     let mcap = section(&d, "6. MCAP");
+    // Evidence windows are a results-file topic only.
     let topics: Vec<String> = all
         .iter()
-        .filter(|k| !k.ends_with("/status") && !k.ends_with("/alive"))
+        .filter(|k| !k.ends_with("/status") && !k.ends_with("/alive") && !k.ends_with("/history"))
         .map(|k| keys::topic(k))
+        .chain([keys::topic(&keys::evidence(id))])
         .collect();
     let m = missing(mcap, topics.iter().map(String::as_str));
     assert!(m.is_empty(), "topics missing from §6: {m:?}");
@@ -91,6 +94,7 @@ fn every_schema_property_is_documented_in_its_records_section() {
         (schemas::VEHICLE_NAME, schemas::VEHICLE),
         (schemas::EVENT_NAME, schemas::EVENT),
         (schemas::ALERT_NAME, schemas::ALERT),
+        (schemas::EVIDENCE_NAME, schemas::EVIDENCE),
         (schemas::TRUTH_NAME, schemas::TRUTH),
         (schemas::TRUTH_SAMPLE_NAME, schemas::TRUTH_SAMPLE),
     ] {
@@ -108,13 +112,30 @@ fn every_schema_property_is_documented_in_its_records_section() {
                 assert!(m.is_empty(), "{name}.{p}: values {m:?} not documented");
             }
         }
-        // The MCAP section names the schema of each channel.
-        if name != schemas::ALERT_NAME && name != schemas::EVENT_NAME {
-            assert!(
-                section(&d, "Recordings (").contains(&format!("`{name}`")),
-                "{name} not in the recording channel table"
-            );
+        // Nested objects (`$defs`) have a row for each of their properties too.
+        for def in s["$defs"].as_object().into_iter().flat_map(|m| m.values()) {
+            for p in object_keys(&def["properties"]) {
+                assert!(
+                    sec.contains(&format!("| `{p}` |")),
+                    "{name}: no table row for {p}"
+                );
+            }
         }
+        // The MCAP section names the schema of each channel (results files: theirs).
+        let results = [
+            schemas::ALERT_NAME,
+            schemas::EVENT_NAME,
+            schemas::EVIDENCE_NAME,
+        ];
+        let table = if results.contains(&name) {
+            section(&d, "Results files (")
+        } else {
+            section(&d, "Recordings (")
+        };
+        assert!(
+            table.contains(&format!("`{name}`")),
+            "{name} not in its MCAP channel list"
+        );
     }
 }
 
@@ -384,4 +405,43 @@ fn no_file_refers_outside_the_repository() {
         readme.contains("docs/interfaces.md"),
         "README links the interface"
     );
+}
+
+/// The results MCAP of `daf replay --results` carries each event's evidence window on its own
+/// topic, with the `daf.Evidence` schema, read back by the reference Python reader
+/// (`tests/python/check_mcap.py` validates every message against its channel's schema,
+/// `tests/python/check_evidence.py` checks the windows against their events).
+#[test]
+fn results_mcap_evidence_windows_pass_the_python_reader() {
+    if std::env::var("DAF_SKIP_PYTHON").as_deref() == Ok("1") {
+        eprintln!("DAF_SKIP_PYTHON=1: skipping the Python MCAP check");
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let res = tmp.path().join("demo-results.mcap");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_daf"))
+        .args(["replay", "recordings/demo.mcap", "--results"])
+        .arg(&res)
+        .current_dir(ROOT)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for script in [
+        "tests/python/check_mcap.py",
+        "tests/python/check_evidence.py",
+    ] {
+        let o = std::process::Command::new("python3")
+            .arg(script)
+            .arg(&res)
+            .current_dir(ROOT)
+            .output()
+            .unwrap_or_else(|e| panic!("python3 is needed (or DAF_SKIP_PYTHON=1): {e}"));
+        let (out, err) = (
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr),
+        );
+        eprintln!("{script}: {out}");
+        assert!(o.status.success(), "{script} failed:\n{out}\n{err}");
+        assert!(out.starts_with("OK"), "{script}: {out}");
+    }
 }

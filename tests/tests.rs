@@ -6,6 +6,7 @@ mod client;
 mod deploy;
 mod export;
 mod fuzz_regressions;
+mod history;
 mod interfaces;
 mod live;
 mod live_tls;

@@ -6,6 +6,10 @@
 //! replay goes on; a damaged file (truncated, corrupt chunk) ends that file, every event
 //! complete before the damage is still emitted, and the damage is reported. Each file's
 //! rejected samples, and a stream that delivered no sample at all, are faults naming the file.
+//!
+//! When a sink takes evidence windows (a results MCAP), the recent batches of both streams
+//! are kept (`CompiledConfig::evidence_span_ns`) and each event's window is cut as it comes
+//! out of the pipeline, exactly as `daf run` does, and given to that sink after the event.
 
 use super::core::alert::daf_alert;
 use super::core::config::{AgentConfig, CompiledConfig};
@@ -15,7 +19,8 @@ use super::sink::{Sink, SinkError};
 use super::source::recording::{is_fatal, Item, RecordingSource};
 use crate::check::ConfigError;
 use crate::recording::RecordingError;
-use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Event, Truth};
+use crate::signal::evidence::{Evidence, EvidenceWindow, RecentBatches};
+use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Channel, Event, Truth};
 use std::path::PathBuf;
 
 /// Errors that stop a replay before it starts (or a sink that fails).
@@ -154,6 +159,11 @@ fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayEr
         vehicle_records,
     } = r;
     let bridge = compiled.bridge().clone();
+    let span_ns = compiled.evidence_span_ns();
+    let mut recent = sinks
+        .iter()
+        .any(|s| s.wants_evidence())
+        .then(|| [RecentBatches::new(span_ns), RecentBatches::new(span_ns)]);
     let mut pipeline = Pipeline::new(compiled);
     let threshold = pipeline.alert_threshold_daf();
     let alert_on = pipeline.alert_on();
@@ -163,11 +173,20 @@ fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayEr
     };
     let emit = |events: Vec<Event>,
                 out: &mut ReplayOutcome,
+                recent: &mut Option<[RecentBatches; 2]>,
                 sinks: &mut [Box<dyn Sink>]|
      -> Result<(), SinkError> {
         for e in events {
             for s in sinks.iter_mut() {
                 s.event(&e)?;
+            }
+            let window = recent
+                .as_mut()
+                .and_then(|[st, ac]| EvidenceWindow::from_recent(&e, st, ac));
+            if let Some(w) = window.as_ref().map(Evidence::from) {
+                for s in sinks.iter_mut().filter(|s| s.wants_evidence()) {
+                    s.evidence(&w)?;
+                }
             }
             if let Some(a) = daf_alert(&e, threshold, alert_on) {
                 for s in sinks.iter_mut() {
@@ -223,8 +242,11 @@ fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayEr
                         b.t0_ns.saturating_add(b.period_ns.saturating_mul(l as u64))
                     });
                     let arrival_ns = log_ns.map_or(end_ns, |t| t.max(end_ns));
+                    if let Some(r) = &mut recent {
+                        r[usize::from(ch == Channel::Accel)].push(&b);
+                    }
                     let ev = pipeline.push_at(ch, &b, arrival_ns);
-                    emit(ev, &mut out, sinks)?;
+                    emit(ev, &mut out, &mut recent, sinks)?;
                     for a in pipeline
                         .take_health_alerts()
                         .into_iter()
@@ -302,7 +324,7 @@ fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayEr
         }
     }
     let ev = pipeline.finish();
-    emit(ev, &mut out, sinks)?;
+    emit(ev, &mut out, &mut recent, sinks)?;
     for a in pipeline.take_modal_alerts() {
         for s in sinks.iter_mut() {
             s.alert(&a)?;

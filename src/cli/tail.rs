@@ -1,4 +1,4 @@
-//! `daf tail --bridge ID [--endpoint E] [--format table|jsonl]`: follow a bridge's events and
+//! `daf tail --bridge ID [--endpoint E] [--format table|jsonl] [--since-id N]`: follow a bridge's events and
 //! alerts as they are published, in the table or JSON lines of `daf run`
 //! ([`crate::client::tail`]); the agent appearing and vanishing is said on stderr.
 
@@ -28,6 +28,11 @@ pub struct Args {
     /// Events only, no alerts.
     #[arg(long)]
     pub no_alerts: bool,
+    /// Catch up first: every event after this id from the agent's history
+    /// (`bridge/{id}/daf/events/history`), then live; after the agent comes back, from the
+    /// last id written. Each event is written once.
+    #[arg(long, value_name = "N")]
+    pub since_id: Option<u64>,
     /// Nothing on stderr but errors (no agent up/down lines, no summary).
     #[arg(long)]
     pub quiet: bool,
@@ -47,6 +52,7 @@ pub fn run(args: Args) -> Result<(), Failure> {
         bridge: args.bridge.clone(),
         count: args.count,
         no_alerts: args.no_alerts,
+        since_id: args.since_id,
     };
     let quiet = args.quiet;
     if !quiet {
@@ -87,7 +93,10 @@ pub fn run(args: Args) -> Result<(), Failure> {
         )));
     }
     if !quiet {
-        eprintln!("daf tail: {} events, {} alerts", o.events, o.alerts);
+        eprintln!(
+            "daf tail: {} events ({} from the history, {} duplicates skipped), {} alerts",
+            o.events, o.from_history, o.duplicates, o.alerts
+        );
     }
     let mut problems = Vec::new();
     if o.dropped > 0 {
@@ -100,7 +109,14 @@ pub fn run(args: Args) -> Result<(), Failure> {
         problems.push(format!(
             "{} payloads were not an event or an alert; latest: {}",
             o.undecodable,
-            o.last_error.unwrap_or_default()
+            o.last_error.clone().unwrap_or_default()
+        ));
+    }
+    if o.history_errors > 0 {
+        problems.push(format!(
+            "{} history queries failed; latest: {}",
+            o.history_errors,
+            o.last_error.clone().unwrap_or_default()
         ));
     }
     if problems.is_empty() {

@@ -148,6 +148,38 @@ pub const ALERT: &str = r#"{
   "required": ["bridge", "time_ns", "kind", "event_id", "daf", "threshold_daf", "message"]
 }"#;
 
+/// Schema name of [`EVIDENCE`].
+pub const EVIDENCE_NAME: &str = "daf.Evidence";
+/// [`crate::signal::evidence::Evidence`]: an event's strain and acceleration around its
+/// peak, every sample at full rate.
+pub const EVIDENCE: &str = r##"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "daf.Evidence",
+  "description": "The strain and acceleration one event's DAF was computed from: every sample the agent received from the event's start (pre-trigger) to its end (post-trigger), at full rate.",
+  "type": "object",
+  "$defs": {
+    "series": {
+      "type": "object",
+      "properties": {
+        "t0_ns": { "type": "integer", "minimum": 0, "description": "time of the first sample, ns since the Unix epoch" },
+        "period_ns": { "type": "integer", "minimum": 0, "description": "sample period, ns (0 when there are no samples)" },
+        "rate_hz": { "type": "number", "minimum": 0, "description": "sample rate, Hz (0 when there are no samples)" },
+        "samples": { "type": "array", "items": { "type": "number" }, "description": "the samples, uniformly spaced from t0_ns" }
+      },
+      "required": ["t0_ns", "period_ns", "rate_hz", "samples"]
+    }
+  },
+  "properties": {
+    "bridge": { "type": "string" },
+    "event_id": { "type": "integer", "minimum": 0, "description": "the daf.Event it belongs to" },
+    "peak_time_ns": { "type": "integer", "minimum": 0, "description": "instant of the peak strain (where the acceleration was read)" },
+    "baseline_ue": { "type": "number", "description": "the event's strain baseline at the peak, microstrain" },
+    "strain": { "$ref": "#/$defs/series", "description": "raw soffit strain, microstrain" },
+    "accel": { "$ref": "#/$defs/series", "description": "midspan vertical acceleration, m/s^2, up positive" }
+  },
+  "required": ["bridge", "event_id", "peak_time_ns", "baseline_ue", "strain", "accel"]
+}"##;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -260,6 +292,44 @@ mod tests {
             })
             .unwrap(),
         );
+        let series = crate::signal::evidence::EvidenceSeries {
+            t0_ns: 0,
+            period_ns: 10_000_000,
+            rate_hz: 100.0,
+            samples: vec![1.0],
+        };
+        check(
+            EVIDENCE,
+            serde_json::to_value(crate::signal::evidence::Evidence {
+                bridge: "b1".into(),
+                event_id: 0,
+                peak_time_ns: 0,
+                baseline_ue: 0.0,
+                strain: series.clone(),
+                accel: series.clone(),
+            })
+            .unwrap(),
+        );
+        let s: Value = serde_json::from_str(EVIDENCE).unwrap();
+        let d = &s["$defs"]["series"];
+        let props: BTreeSet<String> = d["properties"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .cloned()
+            .collect();
+        let fields: BTreeSet<String> = serde_json::to_value(&series)
+            .unwrap()
+            .as_object()
+            .unwrap()
+            .keys()
+            .cloned()
+            .collect();
+        assert_eq!(
+            props, fields,
+            "evidence series properties vs serialized fields"
+        );
+        assert_eq!(d["required"].as_array().unwrap().len(), fields.len());
         check(
             VEHICLE,
             serde_json::to_value(crate::signal::VehicleRecord {

@@ -337,6 +337,16 @@ impl RecordingWriter {
         )
     }
 
+    /// Registers `bridge/{id}/daf/evidence` with the [`schemas::EVIDENCE`] schema.
+    pub fn add_evidence_channel(&mut self, bridge_id: &str) -> Result<ChannelId, RecordingError> {
+        check_bridge_id(&self.path, bridge_id)?;
+        self.add_json_channel(
+            &keys::topic(&keys::evidence(bridge_id)),
+            schemas::EVIDENCE_NAME,
+            schemas::EVIDENCE,
+        )
+    }
+
     /// Registers `bridge/{id}/vehicles` with the [`schemas::VEHICLE`] schema.
     pub fn add_vehicles_channel(&mut self, bridge_id: &str) -> Result<ChannelId, RecordingError> {
         check_bridge_id(&self.path, bridge_id)?;

@@ -79,6 +79,64 @@ impl EvidenceWindow {
     }
 }
 
+/// One stream's samples of an evidence record (`daf.Evidence`): a uniform grid from
+/// `t0_ns`, every sample the agent received inside the event's span.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvidenceSeries {
+    /// Time of the first sample, ns since the Unix epoch (sensor clock).
+    pub t0_ns: u64,
+    /// Sample period, ns (0 when there are no samples).
+    pub period_ns: u64,
+    /// Sample rate, Hz (`1e9 / period_ns`; 0 when there are no samples).
+    pub rate_hz: f64,
+    /// The samples in the stream's unit (µε for strain, m/s² for acceleration).
+    pub samples: Vec<f64>,
+}
+
+impl EvidenceSeries {
+    fn of(b: &SampleBatch) -> Self {
+        let empty = b.values.is_empty() || b.period_ns == 0;
+        EvidenceSeries {
+            t0_ns: b.t0_ns,
+            period_ns: if empty { 0 } else { b.period_ns },
+            rate_hz: if empty { 0.0 } else { 1e9 / b.period_ns as f64 },
+            samples: b.values.clone(),
+        }
+    }
+}
+
+/// The evidence record of one event (`daf.Evidence`, docs/interfaces.md §4): its
+/// [`EvidenceWindow`] as written to the results MCAP on `/bridge/{id}/daf/evidence`
+/// (`log_time = peak_time_ns`), right after the event.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evidence {
+    /// Bridge identifier.
+    pub bridge: String,
+    /// The event it belongs to.
+    pub event_id: u64,
+    /// Instant of the peak strain (the instant the acceleration was read at), ns.
+    pub peak_time_ns: u64,
+    /// The event's strain baseline at the peak instant, µε.
+    pub baseline_ue: f64,
+    /// Raw soffit strain, µε, pre- and post-trigger included.
+    pub strain: EvidenceSeries,
+    /// Midspan acceleration over the same span, m/s², up positive.
+    pub accel: EvidenceSeries,
+}
+
+impl From<&EvidenceWindow> for Evidence {
+    fn from(w: &EvidenceWindow) -> Self {
+        Evidence {
+            bridge: w.bridge.clone(),
+            event_id: w.event_id,
+            peak_time_ns: w.peak_time_ns,
+            baseline_ue: w.baseline_ue,
+            strain: EvidenceSeries::of(&w.strain_ue),
+            accel: EvidenceSeries::of(&w.accel_mps2),
+        }
+    }
+}
+
 /// The recent batches of one stream, for cutting evidence windows as events come out of the
 /// pipeline: batches whose end is within `span_ns` of the newest one's are kept (time
 /// order as received; a batch from behind the newest is dropped here, as the pipeline's own

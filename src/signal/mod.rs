@@ -32,6 +32,14 @@ pub mod keys {
     pub fn alerts(bridge: &str) -> String {
         format!("bridge/{bridge}/daf/alerts")
     }
+    /// Past events, oldest first (queryable; selector parameters `since_id`, `limit`).
+    pub fn events_history(bridge: &str) -> String {
+        format!("bridge/{bridge}/daf/events/history")
+    }
+    /// Evidence windows (results MCAP topic only; not published on Zenoh).
+    pub fn evidence(bridge: &str) -> String {
+        format!("bridge/{bridge}/daf/evidence")
+    }
     /// Agent health (queryable).
     pub fn status(bridge: &str) -> String {
         format!("bridge/{bridge}/daf/status")

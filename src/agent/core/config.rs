@@ -312,6 +312,23 @@ impl CompiledConfig {
         &self.bridge
     }
 
+    /// How much of each stream an evidence window may need, ns
+    /// ([`crate::signal::evidence::RecentBatches`]): an event is cut when it comes out of
+    /// the pipeline, and its strain began up to pre-trigger + the longest event +
+    /// post-trigger before its end; it may wait for the acceleration (and its filter
+    /// window) after that.
+    pub fn evidence_span_ns(&self) -> u64 {
+        let c = &self.config;
+        let (d, p) = (&c.detector, &c.pipeline);
+        let span_s = d.pre_trigger_s
+            + d.max_event_duration_s
+            + d.post_trigger_s
+            + p.accel_wait_s
+            + c.estimator.accel_filter_window_s
+            + 1.0;
+        (span_s * 1e9) as u64
+    }
+
     /// Event ids go on from `next_event_id` when that is later than `[pipeline]
     /// first_event_id` (a journal's next id after a restart).
     pub fn resume_event_ids(&mut self, next_event_id: u64) {

@@ -1,13 +1,18 @@
 //! The `run` assembler of `daf run`: opens the journal and the results directory, the
-//! Zenoh session, its publishers, queryable, liveliness token and subscribers, and drives the
-//! owning task (module doc of [`super`]) until the shutdown future resolves; then drains,
-//! flushes and closes everything.
+//! Zenoh session, its publishers, queryables (status, events history), liveliness token and
+//! subscribers, and drives the owning task (module doc of [`super`]) until the shutdown
+//! future resolves; then drains, flushes and closes everything.
+//!
+//! History queries (`bridge/{id}/daf/events/history`) are answered off the owning task: the
+//! files are read on a blocking thread ([`crate::agent::sink::history`]), at most
+//! [`HISTORY_READERS`] at a time.
 
 use super::http::{HttpError, HttpServer, HttpState};
 use super::session::{zenoh_config, ZenohConfigError};
 use super::status::{JournalStatus, LatencyStats, LiveOutcome, Status, StreamHealth, StreamStatus};
 use crate::agent::core::config::CompiledConfig;
 use crate::agent::core::pipeline::Pipeline;
+use crate::agent::sink::history::{HistoryQuery, HistorySource};
 use crate::agent::sink::journal::{Journal, JournalError};
 use crate::agent::sink::publish::{now_ns, Publication};
 use crate::agent::sink::results::{ResultsDir, ResultsError};
@@ -15,7 +20,7 @@ use crate::agent::sink::{Sink, SinkError};
 use crate::agent::source::intake::{
     offer_vehicle, Intake, IntakeCounts, IntakeStats, Received, StreamIntake, VEHICLE_QUEUE,
 };
-use crate::signal::evidence::{EvidenceWindow, RecentBatches};
+use crate::signal::evidence::{Evidence, EvidenceWindow, RecentBatches};
 use crate::signal::{keys, Channel, Event, SampleBatch, VehicleRecord};
 use std::collections::BTreeMap;
 use std::future::Future;
@@ -26,6 +31,8 @@ use zenoh::bytes::Encoding;
 
 /// How often fault counters are checked for new drops and decode errors.
 pub const FAULT_CHECK_PERIOD: Duration = Duration::from_secs(1);
+/// History queries read at the same time; one more is answered with an error ("busy").
+pub const HISTORY_READERS: usize = 4;
 
 /// Errors that stop (or prevent) a live run.
 #[derive(Debug, thiserror::Error)]
@@ -64,43 +71,25 @@ fn zerr(action: impl Into<String>) -> impl FnOnce(zenoh::Error) -> LiveError {
 }
 
 /// What the owning task feeds the HTTP view ([`super::http`]): the state the routes read,
-/// and the recent batches of both streams its evidence windows are cut from (none when
-/// `[http] history_traces = 0`).
+/// and whether it keeps evidence windows (not when `[http] history_traces = 0`).
 struct HttpFeed {
     state: Arc<HttpState>,
-    recent: Option<[RecentBatches; 2]>,
+    traces: bool,
 }
 
-impl HttpFeed {
-    fn new(state: Arc<HttpState>, compiled: &CompiledConfig, traces: usize) -> Self {
-        // An event is cut when it comes out of the pipeline: its strain began up to
-        // pre-trigger + the longest event + post-trigger before its end, and it may wait
-        // for the acceleration (and its filter window) after that.
-        let c = compiled.config();
-        let (d, p) = (&c.detector, &c.pipeline);
-        let span_s = d.pre_trigger_s
-            + d.max_event_duration_s
-            + d.post_trigger_s
-            + p.accel_wait_s
-            + c.estimator.accel_filter_window_s
-            + 1.0;
-        let span_ns = (span_s * 1e9) as u64;
-        HttpFeed {
-            state,
-            recent: (traces > 0)
-                .then(|| [RecentBatches::new(span_ns), RecentBatches::new(span_ns)]),
-        }
+/// The recent batches of both streams that evidence windows are cut from, kept when the
+/// HTTP view shows them or the results directory (or a results MCAP sink) records them.
+struct Recent([RecentBatches; 2]);
+
+impl Recent {
+    fn new(compiled: &CompiledConfig) -> Self {
+        let span_ns = compiled.evidence_span_ns();
+        Recent([RecentBatches::new(span_ns), RecentBatches::new(span_ns)])
     }
 
-    fn record(&mut self, k: usize, b: &SampleBatch) {
-        if let Some(r) = &mut self.recent {
-            r[k].push(b);
-        }
-    }
-
-    /// The evidence window of `e` (every sample of both streams inside it), when kept.
+    /// The evidence window of `e` (every sample of both streams inside it).
     fn evidence(&mut self, e: &Event) -> Option<EvidenceWindow> {
-        let [s, a] = self.recent.as_mut()?;
+        let [s, a] = &mut self.0;
         EvidenceWindow::from_recent(e, s, a)
     }
 }
@@ -119,6 +108,8 @@ struct Agent<'s> {
     faults: Vec<String>,
     /// The HTTP view, when `[http]` is served.
     http: Option<HttpFeed>,
+    /// The recent batches, when evidence windows are cut.
+    recent: Option<Recent>,
 }
 
 impl Agent<'_> {
@@ -132,8 +123,8 @@ impl Agent<'_> {
             Channel::Accel => 1,
         };
         self.health[k].record(&r.batch, r.at);
-        if let Some(h) = &mut self.http {
-            h.record(k, &r.batch);
+        if let Some(rb) = &mut self.recent {
+            rb.0[k].push(&r.batch);
         }
         self.out.saw_samples_until(self.health[k].last_sample_ns);
         // The arrival on the wall clock (the health checks' agent clock).
@@ -174,8 +165,16 @@ impl Agent<'_> {
     async fn publish(&mut self, e: Event, received: Option<Instant>) {
         let alert = self.pipeline.alert_for(&e);
         // Cut before it moves on; shown once Zenoh and the sinks have it.
-        let shown = self.http.as_mut().map(|h| (e.clone(), h.evidence(&e)));
-        let latency = self.out.event(e, received).await;
+        let window = self.recent.as_mut().and_then(|r| r.evidence(&e));
+        let record = window
+            .as_ref()
+            .filter(|_| self.out.wants_evidence())
+            .map(Evidence::from);
+        let shown = self.http.as_ref().map(|h| {
+            let w = window.filter(|_| h.traces);
+            (e.clone(), w)
+        });
+        let latency = self.out.event(e, record.as_ref(), received).await;
         if let (Some(h), Some((e, window))) = (&self.http, shown) {
             h.state.push_event(&e, window);
             if let Some(d) = latency {
@@ -317,6 +316,54 @@ impl Agent<'_> {
     }
 }
 
+/// Answers one history query on a blocking thread (module doc): one reply on `key`, the
+/// JSON of a [`HistoryPage`](crate::agent::sink::history::HistoryPage); a bad selector, an
+/// unreadable source or too many queries at once is an error reply saying so.
+fn answer_history(
+    q: zenoh::query::Query,
+    source: &Arc<HistorySource>,
+    readers: &Arc<tokio::sync::Semaphore>,
+    key: &str,
+) {
+    let parsed = HistoryQuery::parse(q.parameters().as_str());
+    let permit = readers.clone().try_acquire_owned();
+    let (source, key) = (source.clone(), key.to_string());
+    tokio::spawn(async move {
+        let result = match (parsed, permit) {
+            (Err(e), _) => Err(e.to_string()),
+            (Ok(_), Err(_)) => Err(format!(
+                "history: {HISTORY_READERS} queries are being read already; ask again"
+            )),
+            (Ok(hq), Ok(permit)) => {
+                let read = tokio::task::spawn_blocking(move || {
+                    let _permit = permit;
+                    source.read(&hq)
+                })
+                .await;
+                match read {
+                    Ok(Ok(page)) => serde_json::to_vec(&page).map_err(|e| e.to_string()),
+                    Ok(Err(e)) => Err(e.to_string()),
+                    Err(e) => Err(format!("history: the reader failed: {e}")),
+                }
+            }
+        };
+        let sent = match result {
+            Ok(json) => {
+                q.reply(key.as_str(), json)
+                    .encoding(Encoding::APPLICATION_JSON)
+                    .await
+            }
+            Err(msg) => {
+                tracing::warn!(error = %msg, "history query refused");
+                q.reply_err(msg).encoding(Encoding::TEXT_PLAIN).await
+            }
+        };
+        if let Err(e) = sent {
+            tracing::warn!(error = %e, "history reply failed");
+        }
+    });
+}
+
 /// Run the live agent until `shutdown` resolves: subscribe, process, publish, answer
 /// status queries; then drain, flush and close the session (see the module doc). `sinks`
 /// are written as events come; the caller owns them and finishes them afterwards, as in
@@ -342,11 +389,10 @@ pub async fn run(
     if let Some(server) = http {
         let hcfg = compiled.config().http.clone().unwrap_or_default();
         let state = HttpState::new(&compiled.bridge().id, &hcfg);
-        http_feed = Some(HttpFeed::new(
-            state.clone(),
-            &compiled,
-            hcfg.history_traces_or_default(),
-        ));
+        http_feed = Some(HttpFeed {
+            state: state.clone(),
+            traces: hcfg.history_traces_or_default() > 0,
+        });
         http_task = Some(tokio::spawn(server.serve(state, async move {
             let _ = http_stopped.wait_for(|stop| *stop).await;
         })));
@@ -385,6 +431,20 @@ pub async fn run(
         }
         None => None,
     };
+    let history = Arc::new(HistorySource {
+        bridge: bridge.clone(),
+        journal_dir: compiled.config().journal.dir.clone(),
+        results_dir: compiled.config().results.dir.clone(),
+    });
+    if let Some(h) = &http_feed {
+        // Events before this process's first are on disk only.
+        let first = compiled.config().pipeline.first_event_id;
+        h.state.set_history((*history).clone(), first);
+    }
+    let keep_recent = http_feed.as_ref().is_some_and(|h| h.traces)
+        || results.is_some()
+        || sinks.iter().any(|s| s.wants_evidence());
+    let recent = keep_recent.then(|| Recent::new(&compiled));
     let pipeline = Pipeline::new(compiled);
 
     let session = zenoh::open(zcfg).await.map_err(zerr(
@@ -405,6 +465,12 @@ pub async fn run(
         .declare_queryable(keys::status(&id))
         .await
         .map_err(zerr(format!("declare the queryable {}", keys::status(&id))))?;
+    let history_key = keys::events_history(&id);
+    let history_q = session
+        .declare_queryable(history_key.as_str())
+        .await
+        .map_err(zerr(format!("declare the queryable {history_key}")))?;
+    let history_readers = Arc::new(tokio::sync::Semaphore::new(HISTORY_READERS));
     let token = session
         .liveliness()
         .declare_token(keys::alive(&id))
@@ -497,6 +563,7 @@ pub async fn run(
         reported: (0, 0, 0),
         faults: Vec::new(),
         http: http_feed,
+        recent,
     };
     if let Some(h) = &agent.http {
         let state = h.state.clone();
@@ -510,6 +577,7 @@ pub async fn run(
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     tokio::pin!(shutdown);
     let mut queries_open = true;
+    let mut history_open = true;
     loop {
         tokio::select! {
             biased;
@@ -527,6 +595,13 @@ pub async fn run(
                 Err(e) => {
                     tracing::warn!(error = %e, "status queryable closed");
                     queries_open = false;
+                }
+            },
+            q = history_q.recv_async(), if history_open => match q {
+                Ok(q) => answer_history(q, &history, &history_readers, &history_key),
+                Err(e) => {
+                    tracing::warn!(error = %e, "history queryable closed");
+                    history_open = false;
                 }
             },
             t = temp_rx.recv(), if temps_open => match t {
@@ -604,6 +679,7 @@ pub async fn run(
     let sink_error = agent.out.sink_error.take();
     drop(agent);
     drop(status_q);
+    drop(history_q);
     if let Err(e) = token.undeclare().await {
         tracing::warn!(error = %e, "undeclare the liveliness token");
     }

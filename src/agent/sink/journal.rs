@@ -464,6 +464,35 @@ impl Journal {
     }
 }
 
+/// Every event line of the journal file `path`, in file order, for reading history
+/// ([`super::history`]); without the file, none. Meant to be called while the live agent
+/// appends to it: a last line without its newline (being written) is left out, a damaged
+/// line is named (`file:line: reason`) and skipped. Delivered events are only here until
+/// the next compaction.
+pub fn read_events(path: &Path) -> Result<(Vec<Event>, Vec<String>), JournalError> {
+    let file = match File::open(path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((Vec::new(), Vec::new())),
+        Err(e) => return Err(io(path, "open")(e)),
+    };
+    let mut r = BufReader::new(file);
+    let (mut events, mut damaged) = (Vec::new(), Vec::new());
+    let mut buf = Vec::new();
+    for lineno in 1.. {
+        buf.clear();
+        let n = r.read_until(b'\n', &mut buf).map_err(io(path, "read"))?;
+        if n == 0 || buf.last() != Some(&b'\n') {
+            break;
+        }
+        match serde_json::from_slice::<Line>(&buf) {
+            Ok(Line::Event { event }) => events.push(*event),
+            Ok(_) => {}
+            Err(e) => damaged.push(format!("{}:{lineno}: {e}", path.display())),
+        }
+    }
+    Ok((events, damaged))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

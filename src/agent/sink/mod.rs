@@ -1,12 +1,15 @@
 //! Sinks: where events and alerts go. Every sink takes the same [`Event`] and [`Alert`]
 //! types (one event type in): a readable table for a terminal ([`table`]), JSON lines
-//! ([`jsonl`]), a results MCAP ([`mcap`]: events and alerts with JSON Schemas, for
-//! Foxglove); and for the live agent the event journal ([`journal`]), the rotating results
-//! directory ([`results`]) and the Zenoh publication that writes them all ([`publish`]).
+//! ([`jsonl`]), a results MCAP ([`mcap`]: events, their evidence windows and alerts with
+//! JSON Schemas, for Foxglove); and for the live agent the event journal ([`journal`]), the rotating results
+//! directory ([`results`]), the Zenoh publication that writes them all ([`publish`]), and
+//! the reading of past events back from the journal and the results directory
+//! ([`history`]: the catch-up of a subscriber that was away).
 //!
 //! A sink may import the crate's `signal` and `recording` and this folder's [`Sink`]; never
 //! the agent's core, sources or edges.
 
+pub mod history;
 pub mod journal;
 pub mod jsonl;
 pub mod mcap;
@@ -15,6 +18,7 @@ pub mod results;
 pub mod table;
 
 use crate::recording::RecordingError;
+use crate::signal::evidence::Evidence;
 use crate::signal::{Alert, Event, Truth};
 
 /// Errors of a sink.
@@ -45,6 +49,15 @@ pub trait Sink {
     fn event(&mut self, e: &Event) -> Result<(), SinkError>;
     /// One alert.
     fn alert(&mut self, a: &Alert) -> Result<(), SinkError>;
+    /// Whether this sink takes evidence windows ([`Self::evidence`]); the callers cut them
+    /// only when one does.
+    fn wants_evidence(&self) -> bool {
+        false
+    }
+    /// The evidence window of the event just given to [`Self::event`] (ignored by default).
+    fn evidence(&mut self, _w: &Evidence) -> Result<(), SinkError> {
+        Ok(())
+    }
     /// Ground truth of a simulated recording, as it is read (ignored by default).
     fn truth(&mut self, _t: &Truth) -> Result<(), SinkError> {
         Ok(())

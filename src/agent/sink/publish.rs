@@ -17,6 +17,7 @@
 use super::journal::Journal;
 use super::results::{Record, ResultsDir, ResultsError};
 use super::{Sink, SinkError};
+use crate::signal::evidence::Evidence;
 use crate::signal::{Alert, AlertKind, Event};
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -297,10 +298,23 @@ impl<'s> Publication<'s> {
         }
     }
 
-    /// One event: journal, events key, local sinks, results directory (module doc);
-    /// `received` is when the batch that completed it arrived (for the latency). The latency
-    /// measured, when it was published and `received` given.
-    pub async fn event(&mut self, e: Event, received: Option<Instant>) -> Option<Duration> {
+    /// Whether anything here takes evidence windows (the results directory, a results MCAP
+    /// sink): the caller keeps the recent batches to cut them only then.
+    pub fn wants_evidence(&self) -> bool {
+        self.results.is_some() || self.sinks.iter().any(|s| s.wants_evidence())
+    }
+
+    /// One event: journal, events key, local sinks, results directory (module doc), each
+    /// followed by its evidence window when one was cut (the local sinks that take it and
+    /// the results directory; it is not published on Zenoh); `received` is when the batch
+    /// that completed it arrived (for the latency). The latency measured, when it was
+    /// published and `received` given.
+    pub async fn event(
+        &mut self,
+        e: Event,
+        evidence: Option<&Evidence>,
+        received: Option<Instant>,
+    ) -> Option<Duration> {
         let mut latency = None;
         // On disk before anywhere else (see `journal`).
         self.journal_append(&e).await;
@@ -327,8 +341,22 @@ impl<'s> Publication<'s> {
             daf: e.daf,
         });
         self.each_sink(|s| s.event(&e));
+        if let Some(w) = evidence {
+            self.each_sink(|s| {
+                if s.wants_evidence() {
+                    s.evidence(w)
+                } else {
+                    Ok(())
+                }
+            });
+        }
         if let Some(msg) = self.results_write(Record::Event(Box::new(e))) {
             self.fault_alert(msg).await;
+        }
+        if let Some(w) = evidence {
+            if let Some(msg) = self.results_write(Record::Evidence(Box::new(w.clone()))) {
+                self.fault_alert(msg).await;
+            }
         }
         latency
     }

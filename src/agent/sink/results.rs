@@ -1,4 +1,5 @@
-//! The live agent's results directory: events and alerts in MCAP files that rotate by size
+//! The live agent's results directory: events, their evidence windows and alerts in MCAP
+//! files (as [`super::mcap`] writes them) that rotate by size
 //! and age, where every closed file is a complete, valid MCAP (issue 6).
 //!
 //! ```text
@@ -33,6 +34,7 @@ use crate::check::{Checker, ConfigError};
 use crate::recording::{
     schemas, ChannelId, Payload, RecordingError, RecordingReader, RecordingWriter,
 };
+use crate::signal::evidence::Evidence;
 use crate::signal::{keys, Alert, BridgeInfo, Event};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -128,6 +130,8 @@ pub enum Record {
     Event(Box<Event>),
     /// On `/bridge/{id}/daf/alerts`, at the alert time.
     Alert(Box<Alert>),
+    /// On `/bridge/{id}/daf/evidence`, at the peak time of its event.
+    Evidence(Box<Evidence>),
 }
 
 impl Record {
@@ -135,6 +139,41 @@ impl Record {
         match self {
             Record::Event(e) => e.peak_time_ns,
             Record::Alert(a) => a.time_ns,
+            Record::Evidence(w) => w.peak_time_ns,
+        }
+    }
+}
+
+/// The channels of one results file.
+struct Channels {
+    events: ChannelId,
+    alerts: ChannelId,
+    evidence: ChannelId,
+}
+
+impl Channels {
+    /// Registers the three channels of `bridge` (in the order [`super::mcap`] does).
+    fn add(w: &mut RecordingWriter, bridge: &str) -> Result<Channels, RecordingError> {
+        let events = w.add_events_channel(bridge)?;
+        let alerts = w.add_json_channel(
+            &keys::topic(&keys::alerts(bridge)),
+            schemas::ALERT_NAME,
+            schemas::ALERT,
+        )?;
+        let evidence = w.add_evidence_channel(bridge)?;
+        Ok(Channels {
+            events,
+            alerts,
+            evidence,
+        })
+    }
+
+    fn write(&self, w: &mut RecordingWriter, r: &Record) -> Result<(), RecordingError> {
+        let t = r.time_ns();
+        match r {
+            Record::Event(e) => w.write_json(self.events, t, e),
+            Record::Alert(a) => w.write_json(self.alerts, t, a),
+            Record::Evidence(x) => w.write_json(self.evidence, t, x),
         }
     }
 }
@@ -171,8 +210,7 @@ pub struct ResultsStatus {
 
 struct Open {
     writer: RecordingWriter,
-    events: ChannelId,
-    alerts: ChannelId,
+    channels: Channels,
     part: PathBuf,
     first_time_ns: u64,
     opened: Instant,
@@ -322,6 +360,11 @@ impl ResultsDir {
         self.write(Record::Event(Box::new(e.clone())))
     }
 
+    /// Writes an evidence window (see [`Self::write`]).
+    pub fn evidence(&mut self, w: &Evidence) -> Result<(), ResultsError> {
+        self.write(Record::Evidence(Box::new(w.clone())))
+    }
+
     /// Writes an alert (see [`Self::write`]).
     pub fn alert(&mut self, a: &Alert) -> Result<(), ResultsError> {
         self.write(Record::Alert(Box::new(a.clone())))
@@ -423,18 +466,15 @@ impl ResultsDir {
         if self.open.is_none() {
             self.open = Some(self.create(t)?);
         }
-        let o = self.open.as_mut().expect("opened above");
-        let ch = match r {
-            Record::Event(_) => o.events,
-            Record::Alert(_) => o.alerts,
+        let Some(o) = self.open.as_mut() else {
+            return Ok(());
         };
-        let res = match r {
-            Record::Event(e) => o.writer.write_json(ch, t, e),
-            Record::Alert(a) => o.writer.write_json(ch, t, a),
-        }
-        .and_then(|()| o.writer.flush())
-        // On the disk before the next record: a power cut keeps it.
-        .and_then(|()| o.writer.sync_data());
+        let res = o
+            .channels
+            .write(&mut o.writer, r)
+            .and_then(|()| o.writer.flush())
+            // On the disk before the next record: a power cut keeps it.
+            .and_then(|()| o.writer.sync_data());
         match res {
             Ok(()) => {
                 // The file's size so far (header, schemas, one chunk per record).
@@ -462,20 +502,14 @@ impl ResultsDir {
         let part = self.dir.join(name);
         let made = (|| {
             let mut writer = RecordingWriter::create(&part, &self.bridge)?;
-            let events = writer.add_events_channel(&self.bridge.id)?;
-            let alerts = writer.add_json_channel(
-                &keys::topic(&keys::alerts(&self.bridge.id)),
-                schemas::ALERT_NAME,
-                schemas::ALERT,
-            )?;
+            let channels = Channels::add(&mut writer, &self.bridge.id)?;
             writer.flush()?;
-            Ok::<_, RecordingError>((writer, events, alerts))
+            Ok::<_, RecordingError>((writer, channels))
         })();
         match made {
-            Ok((writer, events, alerts)) => Ok(Open {
+            Ok((writer, channels)) => Ok(Open {
                 writer,
-                events,
-                alerts,
+                channels,
                 part,
                 first_time_ns,
                 opened: Instant::now(),
@@ -540,17 +574,9 @@ impl ResultsDir {
             let tmp = part.with_extension("tmp");
             let write = || -> Result<(), ResultsError> {
                 let mut w = RecordingWriter::create(&tmp, &bridge)?;
-                let events = w.add_events_channel(&bridge.id)?;
-                let alerts = w.add_json_channel(
-                    &keys::topic(&keys::alerts(&bridge.id)),
-                    schemas::ALERT_NAME,
-                    schemas::ALERT,
-                )?;
+                let ch = Channels::add(&mut w, &bridge.id)?;
                 for r in &records {
-                    match r {
-                        Record::Event(e) => w.write_json(events, e.peak_time_ns, e)?,
-                        Record::Alert(a) => w.write_json(alerts, a.time_ns, a)?,
-                    }
+                    ch.write(&mut w, r)?;
                 }
                 w.finish_synced()?;
                 Ok(())
@@ -577,9 +603,35 @@ fn closed_name(part: &Path) -> PathBuf {
     part.with_extension("")
 }
 
-/// The events and alerts of a results file up to its first damaged byte, the damage (if
-/// any), and its bridge (`fallback` when it has none).
-fn read_records(path: &Path, fallback: &BridgeInfo) -> (Vec<Record>, Option<String>, BridgeInfo) {
+/// The results files of `bridge` in `dir` (closed `.mcap` and open `.mcap.part`), in their
+/// sequence order (oldest first). A directory that does not exist has none.
+pub fn files_of(dir: &Path, bridge: &str) -> Result<Vec<PathBuf>, ResultsError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(io(dir, "list the directory")(e)),
+    };
+    let mut files = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(io(dir, "list the directory"))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(seq) = seq_of(&name, bridge) else {
+            continue;
+        };
+        if name.ends_with(".mcap") || name.ends_with(".mcap.part") {
+            files.push((seq, entry.path()));
+        }
+    }
+    files.sort();
+    Ok(files.into_iter().map(|(_, p)| p).collect())
+}
+
+/// The events, evidence windows and alerts of a results file up to its first damaged byte,
+/// the damage (if any), and its bridge (`fallback` when it has none).
+pub fn read_records(
+    path: &Path,
+    fallback: &BridgeInfo,
+) -> (Vec<Record>, Option<String>, BridgeInfo) {
     let mut out = Vec::new();
     let mut reader = match RecordingReader::open(path) {
         Ok(r) => r,
@@ -587,6 +639,7 @@ fn read_records(path: &Path, fallback: &BridgeInfo) -> (Vec<Record>, Option<Stri
     };
     let events_topic = keys::topic(&keys::events(&fallback.id));
     let alerts_topic = keys::topic(&keys::alerts(&fallback.id));
+    let evidence_topic = keys::topic(&keys::evidence(&fallback.id));
     let mut damage = None;
     for item in reader.by_ref() {
         let item = match item {
@@ -603,6 +656,8 @@ fn read_records(path: &Path, fallback: &BridgeInfo) -> (Vec<Record>, Option<Stri
             serde_json::from_value::<Event>(v).map(|e| Record::Event(Box::new(e)))
         } else if item.topic == alerts_topic {
             serde_json::from_value::<Alert>(v).map(|a| Record::Alert(Box::new(a)))
+        } else if item.topic == evidence_topic {
+            serde_json::from_value::<Evidence>(v).map(|w| Record::Evidence(Box::new(w)))
         } else {
             continue;
         };
@@ -637,6 +692,23 @@ mod tests {
     fn ev(id: u64, t_s: u64) -> Record {
         let e = crate::signal::test_event(id, T0 + t_s * 1_000_000_000);
         Record::Event(Box::new(e))
+    }
+
+    fn evidence(id: u64, t_s: u64) -> Record {
+        let series = |rate: f64, n: usize| crate::signal::evidence::EvidenceSeries {
+            t0_ns: T0 + t_s * 1_000_000_000,
+            period_ns: (1e9 / rate) as u64,
+            rate_hz: rate,
+            samples: (0..n).map(|i| i as f64 * 0.5).collect(),
+        };
+        Record::Evidence(Box::new(Evidence {
+            bridge: bridge().id,
+            event_id: id,
+            peak_time_ns: T0 + t_s * 1_000_000_000 + 500_000_000,
+            baseline_ue: 1.5,
+            strain: series(100.0, 300),
+            accel: series(200.0, 600),
+        }))
     }
 
     fn alert(t_s: u64) -> Record {
@@ -678,6 +750,10 @@ mod tests {
             if let Payload::Json(v) = item.payload {
                 if item.topic == keys::topic(&keys::events(&b.id)) {
                     out.push(Record::Event(Box::new(serde_json::from_value(v).unwrap())));
+                } else if item.topic == keys::topic(&keys::evidence(&b.id)) {
+                    out.push(Record::Evidence(Box::new(
+                        serde_json::from_value(v).unwrap(),
+                    )));
                 } else {
                     out.push(Record::Alert(Box::new(serde_json::from_value(v).unwrap())));
                 }
@@ -771,7 +847,8 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let cfg = ResultsConfig::default();
         let (mut r, _) = ResultsDir::open(tmp.path(), &cfg, &bridge()).unwrap();
-        let want: Vec<Record> = (0..5).map(|k| ev(k, k)).collect();
+        // Events, each followed by its evidence window.
+        let want: Vec<Record> = (0..5).flat_map(|k| [ev(k, k), evidence(k, k)]).collect();
         for x in &want {
             r.write(x.clone()).unwrap();
         }
@@ -787,7 +864,7 @@ mod tests {
         std::fs::write(&other[0], &bytes).unwrap();
 
         let (r, rec) = ResultsDir::open(tmp.path(), &cfg, &bridge()).unwrap();
-        assert_eq!((rec.files, rec.records), (1, 5));
+        assert_eq!((rec.files, rec.records), (1, 10));
         assert_eq!(rec.damaged.len(), 1, "{rec:?}");
         r.finish().unwrap();
         let (closed, other) = files(tmp.path());

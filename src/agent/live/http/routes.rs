@@ -6,7 +6,7 @@
 //! | `/assets/{file}` | its scripts, styles and the vendored chart library, embedded |
 //! | `/metrics` | Prometheus text (OpenMetrics 1.0), [`super::metrics`] |
 //! | `/api/status` | the latest status reply (as `bridge/{id}/daf/status`) |
-//! | `/api/events?since_id=N&limit=M` | events after `N`, oldest first ([`EventsPage`]) |
+//! | `/api/events?since_id=N&limit=M` | events after `N`, oldest first ([`EventsPage`]); from the journal and results directory too when memory does not reach back (after a restart) |
 //! | `/api/events/{id}/trace` | that event's evidence window (strain and acceleration) |
 //! | `/api/alerts` | the recent alerts, oldest first |
 //! | `/api/modal` | tracked fn and damping over time |
@@ -22,6 +22,7 @@
 //! [`EventsPage`]: super::state::EventsPage
 
 use super::app::App;
+use crate::agent::sink::history::HistoryQuery;
 use axum::body::Body;
 use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::extract::{Path, Query, Request, State};
@@ -291,7 +292,23 @@ async fn events(State(app): State<App>, q: Result<Query<EventsQuery>, QueryRejec
             format!("limit must be 1 to {MAX_EVENTS_LIMIT}, got {limit}"),
         );
     }
-    let page = app.state.events_since(q.since_id.unwrap_or(0), limit);
+    let since_id = q.since_id.unwrap_or(0);
+    let mut page = app.state.events_since(since_id, limit);
+    if let Some(source) = app.state.history_for(since_id) {
+        // Before this process's first event, or evicted: the journal and results directory.
+        let hq = HistoryQuery {
+            since_id: Some(since_id),
+            limit,
+        };
+        match tokio::task::spawn_blocking(move || source.read(&hq)).await {
+            Ok(Ok(h)) => page.merge_history(h, limit),
+            Ok(Err(e)) => {
+                tracing::warn!(error = %e, "/api/events: history not read");
+                page.damaged.push(e.to_string());
+            }
+            Err(e) => return error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+        }
+    }
     (no_store(), Json(page)).into_response()
 }
 

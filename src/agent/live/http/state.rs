@@ -9,11 +9,12 @@
 
 use super::config::HttpConfig;
 use super::metrics::{Metrics, StatusCell};
+use crate::agent::sink::history::{HistoryPage, HistorySource};
 use crate::signal::evidence::EvidenceWindow;
 use crate::signal::{Alert, Event};
 use serde::Serialize;
 use std::collections::VecDeque;
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use tokio::sync::broadcast;
 
@@ -69,6 +70,30 @@ pub struct EventsPage {
     pub complete: bool,
     /// More events follow the last one returned: ask again with its id.
     pub more: bool,
+    /// Damaged files met while reading the history from disk (`file: reason`), when the
+    /// page needed it; the rest was read.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub damaged: Vec<String>,
+}
+
+impl EventsPage {
+    /// This page completed from the history on disk (`h`, read for the same `since_id` and
+    /// `limit`): every event of either once, oldest first, at most `limit`.
+    pub fn merge_history(&mut self, h: HistoryPage, limit: usize) {
+        let mut all: std::collections::BTreeMap<u64, Arc<Event>> = h
+            .events
+            .into_iter()
+            .map(|e| (e.event_id, Arc::new(e)))
+            .collect();
+        for e in self.events.drain(..) {
+            // What this process published is newer than (or the same as) the disk's copy.
+            all.insert(e.event_id, e);
+        }
+        self.more = self.more || h.more || all.len() > limit;
+        self.events = all.into_values().take(limit).collect();
+        self.complete = true;
+        self.damaged = h.damaged;
+    }
 }
 
 /// Serialises shared values as the values (serde's `rc` feature is not enabled).
@@ -104,6 +129,8 @@ pub struct HttpState {
     status: Arc<Mutex<StatusCell>>,
     feed: broadcast::Sender<FeedItem>,
     metrics: Metrics,
+    /// Where the events before this process's are kept, and the first id it publishes.
+    history: OnceLock<(HistorySource, u64)>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -132,7 +159,25 @@ impl HttpState {
             metrics: Metrics::new(status.clone()),
             status,
             feed,
+            history: OnceLock::new(),
         })
+    }
+
+    /// The events before this process's first (`first_live_id`) are read from `source`
+    /// when a page asks for them (`/api/events` after a restart, or older than the ring).
+    /// Set once; later calls are ignored.
+    pub fn set_history(&self, source: HistorySource, first_live_id: u64) {
+        if source.is_configured() {
+            let _ = self.history.set((source, first_live_id));
+        }
+    }
+
+    /// Where to read the events after `since_id` that memory does not hold, when some may
+    /// be missing: older than this process's first, or evicted from the ring.
+    pub fn history_for(&self, since_id: u64) -> Option<HistorySource> {
+        let (source, first) = self.history.get()?;
+        let evicted = matches!(lock(&self.inner).evicted_through, Some(ev) if since_id < ev);
+        (evicted || since_id.saturating_add(1) < *first).then(|| source.clone())
     }
 
     /// The bridge identifier.
@@ -270,6 +315,7 @@ impl HttpState {
             trace_ids,
             complete: !matches!(g.evicted_through, Some(ev) if since_id < ev),
             more,
+            damaged: Vec::new(),
         }
     }
 
