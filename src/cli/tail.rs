@@ -93,10 +93,14 @@ pub fn run(args: Args) -> Result<(), Failure> {
         )));
     }
     if !quiet {
-        eprintln!(
-            "daf tail: {} events ({} from the history, {} duplicates skipped), {} alerts",
-            o.events, o.from_history, o.duplicates, o.alerts
-        );
+        let mut extra = String::new();
+        if o.from_history + o.duplicates > 0 {
+            extra = format!(
+                " ({} events from the history, {} duplicates skipped)",
+                o.from_history, o.duplicates
+            );
+        }
+        eprintln!("daf tail: {} events, {} alerts{extra}", o.events, o.alerts);
     }
     let mut problems = Vec::new();
     if o.dropped > 0 {
