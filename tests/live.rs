@@ -642,12 +642,19 @@ fn http_get(port: u16, path: &str) -> Option<(u16, String, Duration)> {
     let t0 = Instant::now();
     let mut tcp = TcpStream::connect(("127.0.0.1", port)).ok()?;
     tcp.set_read_timeout(Some(Duration::from_secs(10))).ok()?;
-    write!(tcp, "GET {path} HTTP/1.1\r\nHost: daf\r\nConnection: close\r\n\r\n").ok()?;
+    write!(
+        tcp,
+        "GET {path} HTTP/1.1\r\nHost: daf\r\nConnection: close\r\n\r\n"
+    )
+    .ok()?;
     let mut raw = Vec::new();
     tcp.read_to_end(&mut raw).ok()?;
     let text = String::from_utf8_lossy(&raw).into_owned();
     let status = text.get(9..12)?.parse().ok()?;
-    let body = text.split_once("\r\n\r\n").map(|x| x.1.to_string()).unwrap_or_default();
+    let body = text
+        .split_once("\r\n\r\n")
+        .map(|x| x.1.to_string())
+        .unwrap_or_default();
     Some((status, body, t0.elapsed()))
 }
 
@@ -663,7 +670,8 @@ fn page_client(
         let Ok(mut tcp) = TcpStream::connect(("127.0.0.1", port)) else {
             return (0, 0);
         };
-        tcp.set_read_timeout(Some(Duration::from_millis(500))).unwrap();
+        tcp.set_read_timeout(Some(Duration::from_millis(500)))
+            .unwrap();
         write!(
             tcp,
             "GET /api/live HTTP/1.1\r\nHost: daf\r\nAccept: text/event-stream\r\n\r\n"
@@ -823,7 +831,10 @@ fn soak(web: bool) {
             "SOAK web: 5 page clients saw (events, traces) {per_client:?} of {expected}; /metrics scraped {scrapes} times, median {:?}, worst {worst:?}",
             times.get(times.len() / 2)
         );
-        assert!(scrapes as f64 >= 0.8 * wall.as_secs_f64(), "{scrapes} scrapes in {wall:?}");
+        assert!(
+            scrapes as f64 >= 0.8 * wall.as_secs_f64(),
+            "{scrapes} scrapes in {wall:?}"
+        );
         for (e, t) in per_client {
             assert_eq!(e, expected as u64, "a page client missed events");
             assert_eq!(t, expected as u64, "a page client missed traces");
