@@ -792,6 +792,10 @@ fn soak(web: bool) {
         .sum();
     let n = rss.len();
     let (first, last) = (rss[n / 10], rss[n - 1]);
+    eprintln!(
+        "SOAK RSS kB at 10/25/50/75/90/100 % of the run: {:?}",
+        [n / 10, n / 4, n / 2, 3 * n / 4, 9 * n / 10, n - 1].map(|i| rss[i])
+    );
     let max = *rss.iter().max().unwrap();
     eprintln!(
         "SOAK: {traffic_s:.0} s of traffic published in {:.1} s ({:.0}× real time); {events}/{expected} events, {dropped} batches dropped, {} samples; RSS kB after 10 %: {first}, end: {last}, max: {max}; latency p50 {} ms p99 {} ms",
@@ -913,7 +917,9 @@ fn ids_of(s: &serde_json::Value, from: u64) -> Vec<u64> {
 }
 
 /// Issue 6: the data directory (journal and rotating results MCAPs) fills up mid-stream.
-/// The agent runs in a private mount namespace on a 1 MiB tmpfs that the test fills
+/// The agent runs in a private mount namespace on a 4 MiB tmpfs (1 MiB until the results
+/// carried 1 kHz evidence windows: 12 vehicles of them and the recovery copy of the
+/// abandoned file no longer fit) that the test fills
 /// through `/proc/PID/root`. While it is full: exactly one fault alert for the results and
 /// one for the journal, every vehicle still published (ingestion goes on), the held
 /// records in the status. When space returns: everything is written, in every closed file,
@@ -946,7 +952,7 @@ fn live_results_directory_full_alerts_keeps_ingesting_and_catches_up() {
     std::fs::create_dir_all(&copied).unwrap();
     // sh mounts the tmpfs on `data` (only it and its children see it), runs the agent, and
     // copies the data directory out when it has exited.
-    let script = "mount -t tmpfs -o size=1m daf-test \"$1\" || exit 97\n\
+    let script = "mount -t tmpfs -o size=4m daf-test \"$1\" || exit 97\n\
                   \"$2\" --log info run --format jsonl --config \"$3\" --output \"$4\"\n\
                   st=$?\ncp -a \"$1\"/. \"$5\"/\nexit $st\n";
     let log = d.join("agent.log");
