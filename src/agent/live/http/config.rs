@@ -6,7 +6,8 @@
 //! listen = "127.0.0.1:9464"         # loopback by default; an IP address and a port
 //! token_file = "/etc/daf/http.token" # optional bearer token (first line), mode 600
 //! history_events = 1000              # events kept for /api/events and the page
-//! history_traces = 100               # evidence windows kept (≈ 50 kB each at 100/200 Hz)
+//! history_traces = 100               # evidence windows kept, newest ...
+//! history_trace_mib = 16             # ... within this many MiB of samples (≈ 0.2 MiB each at 1 kHz)
 //! history_alerts = 200
 //! [http.tls]                         # optional HTTPS (needs the `tls` feature)
 //! certificate = "/etc/daf/http.pem"
@@ -29,6 +30,9 @@ pub const DEFAULT_LISTEN: &str = "127.0.0.1:9464";
 pub const DEFAULT_HISTORY_EVENTS: usize = 1000;
 /// Default number of evidence windows kept in memory.
 pub const DEFAULT_HISTORY_TRACES: usize = 100;
+/// Default memory for the kept evidence windows' samples, MiB (8 bytes a sample): the
+/// count alone would let a 1 kHz bridge's windows (about 0.2 MiB each) take 20 MiB or more.
+pub const DEFAULT_HISTORY_TRACE_MIB: f64 = 16.0;
 /// Default number of alerts kept in memory.
 pub const DEFAULT_HISTORY_ALERTS: usize = 200;
 /// Shortest bearer token accepted, characters.
@@ -48,6 +52,9 @@ pub struct HttpConfig {
     pub history_events: Option<usize>,
     /// Evidence windows kept, newest (default [`DEFAULT_HISTORY_TRACES`]; 0: none).
     pub history_traces: Option<usize>,
+    /// Memory the kept evidence windows' samples may take, MiB (default
+    /// [`DEFAULT_HISTORY_TRACE_MIB`]); the newest window is kept whatever its size.
+    pub history_trace_mib: Option<f64>,
     /// Alerts kept (default [`DEFAULT_HISTORY_ALERTS`]).
     pub history_alerts: Option<usize>,
 }
@@ -88,6 +95,11 @@ impl HttpConfig {
         self.history_traces.unwrap_or(DEFAULT_HISTORY_TRACES)
     }
 
+    /// Bytes the kept evidence windows' samples may take.
+    pub fn history_trace_bytes_or_default(&self) -> usize {
+        (self.history_trace_mib.unwrap_or(DEFAULT_HISTORY_TRACE_MIB) * 1024.0 * 1024.0) as usize
+    }
+
     /// Alerts kept.
     pub fn history_alerts_or_default(&self) -> usize {
         self.history_alerts.unwrap_or(DEFAULT_HISTORY_ALERTS)
@@ -98,6 +110,15 @@ impl HttpConfig {
         let mut errs = Vec::new();
         if let Err(e) = self.listen_addr() {
             errs.push(e);
+        }
+        if let Some(v) = self.history_trace_mib {
+            if !(v.is_finite() && v > 0.0 && v <= 65536.0) {
+                errs.push(ConfigError::OutOfRange {
+                    key: "http.history_trace_mib".into(),
+                    allowed: "in (0, 65536] MiB".into(),
+                    got: v.to_string(),
+                });
+            }
         }
         for (key, v) in [
             ("http.history_events", self.history_events),

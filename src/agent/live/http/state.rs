@@ -107,14 +107,21 @@ struct Inner {
     events: VecDeque<Arc<Event>>,
     /// Largest id evicted from `events`.
     evicted_through: Option<u64>,
-    /// Newest last, at most `history_traces`.
+    /// Newest last, at most `history_traces` and `history_trace_bytes` (but the newest).
     traces: VecDeque<Arc<EvidenceWindow>>,
+    /// Bytes of the samples in `traces`.
+    trace_bytes: usize,
     /// Newest last, at most `history_alerts`.
     alerts: VecDeque<Arc<Alert>>,
     /// Newest last, at most [`MODAL_HISTORY`].
     modal: VecDeque<ModalPoint>,
     /// `modal.tails_accepted` of the last status.
     tails_accepted: u64,
+}
+
+/// Memory of a window's samples, bytes.
+fn trace_bytes(t: &EvidenceWindow) -> usize {
+    (t.strain_ue.values.len() + t.accel_mps2.values.len()) * std::mem::size_of::<f64>()
 }
 
 /// The shared state of the HTTP view (see the module doc). Create it with [`HttpState::new`]
@@ -124,6 +131,7 @@ pub struct HttpState {
     bridge: String,
     history_events: usize,
     history_traces: usize,
+    history_trace_bytes: usize,
     history_alerts: usize,
     inner: Mutex<Inner>,
     status: Arc<Mutex<StatusCell>>,
@@ -154,6 +162,7 @@ impl HttpState {
             bridge: bridge.to_string(),
             history_events: cfg.history_events_or_default().max(1),
             history_traces: cfg.history_traces_or_default(),
+            history_trace_bytes: cfg.history_trace_bytes_or_default(),
             history_alerts: cfg.history_alerts_or_default().max(1),
             inner: Mutex::new(Inner::default()),
             metrics: Metrics::new(status.clone()),
@@ -206,8 +215,13 @@ impl HttpState {
         if let Some(t) = trace.filter(|_| self.history_traces > 0) {
             g.traces.retain(|x| x.event_id != t.event_id);
             g.traces.push_back(Arc::new(t));
-            while g.traces.len() > self.history_traces {
-                g.traces.pop_front();
+            g.trace_bytes = g.traces.iter().map(|x| trace_bytes(x)).sum();
+            while g.traces.len() > self.history_traces
+                || (g.traces.len() > 1 && g.trace_bytes > self.history_trace_bytes)
+            {
+                if let Some(old) = g.traces.pop_front() {
+                    g.trace_bytes -= trace_bytes(&old);
+                }
             }
         }
         drop(g);
@@ -381,6 +395,38 @@ mod tests {
             },
             baseline_ue: 0.0,
         }
+    }
+
+    #[test]
+    fn traces_are_bounded_by_their_bytes_too_but_the_newest_is_kept() {
+        // 1 MiB of samples at 8 bytes each: windows of 50 000 samples (0.38 MiB) fit two.
+        let cfg = HttpConfig {
+            history_traces: Some(100),
+            history_trace_mib: Some(1.0),
+            ..HttpConfig::default()
+        };
+        let s = HttpState::new("b1", &cfg);
+        let big = |id: u64, n: usize| {
+            let mut w = window(id);
+            w.strain_ue.values = vec![1.0; n / 2];
+            w.accel_mps2.values = vec![0.1; n / 2];
+            w
+        };
+        for id in 1..=4 {
+            s.push_event(&test_event(id, id * 10), Some(big(id, 50_000)));
+        }
+        assert_eq!(s.events_since(0, 10).trace_ids, vec![3, 4]);
+        // One window larger than the budget is still kept, alone.
+        s.push_event(&test_event(5, 50), Some(big(5, 200_000)));
+        assert_eq!(s.events_since(0, 10).trace_ids, vec![5]);
+        let bad = HttpConfig {
+            history_trace_mib: Some(0.0),
+            ..HttpConfig::default()
+        };
+        assert!(bad
+            .validate()
+            .iter()
+            .any(|e| e.to_string().contains("http.history_trace_mib")));
     }
 
     #[test]
