@@ -714,7 +714,11 @@ fn soak(web: bool) {
     let http_port = free_port();
     let mut extra = "\n[journal]\ndir = \"{dir}/journal\"\n\n[results]\ndir = \"{dir}/results\"\nmax_bytes = 16384\n".to_string();
     if web {
-        extra.push_str(&format!("\n[http]\nlisten = \"127.0.0.1:{http_port}\"\n"));
+        // History bounds the hour reaches (120 events), so that flat memory shows they hold;
+        // the defaults (1 000 events, 100 windows within 16 MiB) are reached only after it.
+        extra.push_str(&format!(
+            "\n[http]\nlisten = \"127.0.0.1:{http_port}\"\nhistory_events = 30\nhistory_traces = 20\n"
+        ));
     }
     let mut live = Live::start_with(&["--scenario", scen.to_str().unwrap()], &extra, 120, 120);
     let web_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -791,14 +795,18 @@ fn soak(web: bool) {
         .map(|k| st["streams"][k]["dropped_full"].as_u64().unwrap())
         .sum();
     let n = rss.len();
-    let (first, last) = (rss[n / 10], rss[n - 1]);
+    // Flat after warm-up: at 1 kHz the agent's bounded buffers (60 s of acceleration, the
+    // recent batches of the evidence windows, the allocator's arenas) fill during the first
+    // quarter to half of the run (no web: 20.9 / 28.6 / 30.2 / 30.8 / 30.8 / 31.2 MB at
+    // 10 / 25 / 50 / 75 / 90 / 100 %), so the second half is compared.
+    let (first, last) = (rss[n / 2], rss[n - 1]);
     eprintln!(
         "SOAK RSS kB at 10/25/50/75/90/100 % of the run: {:?}",
         [n / 10, n / 4, n / 2, 3 * n / 4, 9 * n / 10, n - 1].map(|i| rss[i])
     );
     let max = *rss.iter().max().unwrap();
     eprintln!(
-        "SOAK: {traffic_s:.0} s of traffic published in {:.1} s ({:.0}× real time); {events}/{expected} events, {dropped} batches dropped, {} samples; RSS kB after 10 %: {first}, end: {last}, max: {max}; latency p50 {} ms p99 {} ms",
+        "SOAK: {traffic_s:.0} s of traffic published in {:.1} s ({:.0}× real time); {events}/{expected} events, {dropped} batches dropped, {} samples; RSS kB at half: {first}, end: {last}, max: {max}; latency p50 {} ms p99 {} ms",
         s["publish_s"].as_f64().unwrap(),
         traffic_s / s["publish_s"].as_f64().unwrap(),
         st["counters"]["strain_samples_in"].as_u64().unwrap()
@@ -815,8 +823,8 @@ fn soak(web: bool) {
     assert_eq!(events, expected, "every vehicle's event");
     assert_eq!(dropped, 0, "no batch dropped");
     assert!(
-        last <= first + first / 5,
-        "memory grew: {first} → {last} kB"
+        last <= first + first / 10,
+        "memory grew in the second half: {first} → {last} kB"
     );
     assert_eq!(st["journal"]["undelivered"].as_u64(), Some(0), "{st:#}");
     let (exit, err) = live.stop();
