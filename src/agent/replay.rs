@@ -19,8 +19,8 @@ use super::sink::{Sink, SinkError};
 use super::source::recording::{is_fatal, Item, RecordingSource};
 use crate::check::ConfigError;
 use crate::recording::RecordingError;
-use crate::signal::evidence::{Evidence, EvidenceWindow, RecentBatches};
-use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Channel, Event, Truth};
+use crate::signal::evidence::{Evidence, RecentStreams};
+use crate::signal::{keys, Alert, AlertKind, BridgeInfo, Event, Truth};
 use std::path::PathBuf;
 
 /// Errors that stop a replay before it starts (or a sink that fails).
@@ -159,11 +159,10 @@ fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayEr
         vehicle_records,
     } = r;
     let bridge = compiled.bridge().clone();
-    let span_ns = compiled.evidence_span_ns();
     let mut recent = sinks
         .iter()
         .any(|s| s.wants_evidence())
-        .then(|| [RecentBatches::new(span_ns), RecentBatches::new(span_ns)]);
+        .then(|| RecentStreams::new(compiled.evidence_span_ns()));
     let mut pipeline = Pipeline::new(compiled);
     let threshold = pipeline.alert_threshold_daf();
     let alert_on = pipeline.alert_on();
@@ -173,16 +172,14 @@ fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayEr
     };
     let emit = |events: Vec<Event>,
                 out: &mut ReplayOutcome,
-                recent: &mut Option<[RecentBatches; 2]>,
+                recent: &mut Option<RecentStreams>,
                 sinks: &mut [Box<dyn Sink>]|
      -> Result<(), SinkError> {
         for e in events {
             for s in sinks.iter_mut() {
                 s.event(&e)?;
             }
-            let window = recent
-                .as_mut()
-                .and_then(|[st, ac]| EvidenceWindow::from_recent(&e, st, ac));
+            let window = recent.as_mut().and_then(|r| r.window(&e));
             if let Some(w) = window.as_ref().map(Evidence::from) {
                 for s in sinks.iter_mut().filter(|s| s.wants_evidence()) {
                     s.evidence(&w)?;
@@ -243,7 +240,7 @@ fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayEr
                     });
                     let arrival_ns = log_ns.map_or(end_ns, |t| t.max(end_ns));
                     if let Some(r) = &mut recent {
-                        r[usize::from(ch == Channel::Accel)].push(&b);
+                        r.push(ch, &b);
                     }
                     let ev = pipeline.push_at(ch, &b, arrival_ns);
                     emit(ev, &mut out, &mut recent, sinks)?;

@@ -10,7 +10,7 @@
 //!
 //! Plain data (sensor clock, SI inside, µε for strain like the stream itself, docs/interfaces.md §4).
 
-use super::{Event, SampleBatch};
+use super::{Channel, Event, SampleBatch};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -188,6 +188,29 @@ impl RecentBatches {
     /// Samples held.
     pub fn samples(&self) -> usize {
         self.batches.iter().map(|b| b.values.len()).sum()
+    }
+}
+
+/// The recent batches of both streams, strain and acceleration, that `daf run` and
+/// `daf replay` cut each event's evidence window from as it comes out of the pipeline.
+#[derive(Debug, Clone)]
+pub struct RecentStreams([RecentBatches; 2]);
+
+impl RecentStreams {
+    /// Keeps `span_ns` of each stream (`CompiledConfig::evidence_span_ns`).
+    pub fn new(span_ns: u64) -> Self {
+        RecentStreams([RecentBatches::new(span_ns), RecentBatches::new(span_ns)])
+    }
+
+    /// Takes a batch of `ch` (see [`RecentBatches::push`]).
+    pub fn push(&mut self, ch: Channel, b: &SampleBatch) {
+        self.0[usize::from(ch == Channel::Accel)].push(b);
+    }
+
+    /// The evidence window of `e`: every kept sample of both streams inside it.
+    pub fn window(&mut self, e: &Event) -> Option<EvidenceWindow> {
+        let [s, a] = &mut self.0;
+        EvidenceWindow::from_recent(e, s, a)
     }
 }
 

@@ -20,7 +20,7 @@ use crate::agent::sink::{Sink, SinkError};
 use crate::agent::source::intake::{
     offer_vehicle, Intake, IntakeCounts, IntakeStats, Received, StreamIntake, VEHICLE_QUEUE,
 };
-use crate::signal::evidence::{Evidence, EvidenceWindow, RecentBatches};
+use crate::signal::evidence::{Evidence, RecentStreams};
 use crate::signal::{keys, Channel, Event, SampleBatch, VehicleRecord};
 use std::collections::BTreeMap;
 use std::future::Future;
@@ -77,23 +77,6 @@ struct HttpFeed {
     traces: bool,
 }
 
-/// The recent batches of both streams that evidence windows are cut from, kept when the
-/// HTTP view shows them or the results directory (or a results MCAP sink) records them.
-struct Recent([RecentBatches; 2]);
-
-impl Recent {
-    fn new(compiled: &CompiledConfig) -> Self {
-        let span_ns = compiled.evidence_span_ns();
-        Recent([RecentBatches::new(span_ns), RecentBatches::new(span_ns)])
-    }
-
-    /// The evidence window of `e` (every sample of both streams inside it).
-    fn evidence(&mut self, e: &Event) -> Option<EvidenceWindow> {
-        let [s, a] = &mut self.0;
-        EvidenceWindow::from_recent(e, s, a)
-    }
-}
-
 /// The owning task's state: the pipeline, where its results go, the intake's health.
 struct Agent<'s> {
     pipeline: Pipeline,
@@ -108,8 +91,9 @@ struct Agent<'s> {
     faults: Vec<String>,
     /// The HTTP view, when `[http]` is served.
     http: Option<HttpFeed>,
-    /// The recent batches, when evidence windows are cut.
-    recent: Option<Recent>,
+    /// The recent batches, when evidence windows are cut: the HTTP view shows them or the
+    /// results directory (or a results MCAP sink) records them.
+    recent: Option<RecentStreams>,
 }
 
 impl Agent<'_> {
@@ -124,7 +108,7 @@ impl Agent<'_> {
         };
         self.health[k].record(&r.batch, r.at);
         if let Some(rb) = &mut self.recent {
-            rb.0[k].push(&r.batch);
+            rb.push(r.channel, &r.batch);
         }
         self.out.saw_samples_until(self.health[k].last_sample_ns);
         // The arrival on the wall clock (the health checks' agent clock).
@@ -165,7 +149,7 @@ impl Agent<'_> {
     async fn publish(&mut self, e: Event, received: Option<Instant>) {
         let alert = self.pipeline.alert_for(&e);
         // Cut before it moves on; shown once Zenoh and the sinks have it.
-        let window = self.recent.as_mut().and_then(|r| r.evidence(&e));
+        let window = self.recent.as_mut().and_then(|r| r.window(&e));
         let record = window
             .as_ref()
             .filter(|_| self.out.wants_evidence())
@@ -444,7 +428,7 @@ pub async fn run(
     let keep_recent = http_feed.as_ref().is_some_and(|h| h.traces)
         || results.is_some()
         || sinks.iter().any(|s| s.wants_evidence());
-    let recent = keep_recent.then(|| Recent::new(&compiled));
+    let recent = keep_recent.then(|| RecentStreams::new(compiled.evidence_span_ns()));
     let pipeline = Pipeline::new(compiled);
 
     let session = zenoh::open(zcfg).await.map_err(zerr(
