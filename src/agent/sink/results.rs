@@ -30,10 +30,9 @@
 //!
 //! Plain synchronous file I/O, called by the live agent's owning task between publications.
 
+use super::mcap::ResultChannels;
 use crate::check::{Checker, ConfigError};
-use crate::recording::{
-    schemas, ChannelId, Payload, RecordingError, RecordingReader, RecordingWriter,
-};
+use crate::recording::{Payload, RecordingError, RecordingReader, RecordingWriter};
 use crate::signal::evidence::Evidence;
 use crate::signal::{keys, Alert, BridgeInfo, Event};
 use serde::{Deserialize, Serialize};
@@ -144,37 +143,17 @@ impl Record {
     }
 }
 
-/// The channels of one results file.
-struct Channels {
-    events: ChannelId,
-    alerts: ChannelId,
-    evidence: ChannelId,
-}
-
-impl Channels {
-    /// Registers the three channels of `bridge` (in the order [`super::mcap`] does).
-    fn add(w: &mut RecordingWriter, bridge: &str) -> Result<Channels, RecordingError> {
-        let events = w.add_events_channel(bridge)?;
-        let alerts = w.add_json_channel(
-            &keys::topic(&keys::alerts(bridge)),
-            schemas::ALERT_NAME,
-            schemas::ALERT,
-        )?;
-        let evidence = w.add_evidence_channel(bridge)?;
-        Ok(Channels {
-            events,
-            alerts,
-            evidence,
-        })
-    }
-
-    fn write(&self, w: &mut RecordingWriter, r: &Record) -> Result<(), RecordingError> {
-        let t = r.time_ns();
-        match r {
-            Record::Event(e) => w.write_json(self.events, t, e),
-            Record::Alert(a) => w.write_json(self.alerts, t, a),
-            Record::Evidence(x) => w.write_json(self.evidence, t, x),
-        }
+/// Writes `r` on its channel of a results file.
+fn write_record(
+    ch: &ResultChannels,
+    w: &mut RecordingWriter,
+    r: &Record,
+) -> Result<(), RecordingError> {
+    let t = r.time_ns();
+    match r {
+        Record::Event(e) => w.write_json(ch.events, t, e),
+        Record::Alert(a) => w.write_json(ch.alerts, t, a),
+        Record::Evidence(x) => w.write_json(ch.evidence, t, x),
     }
 }
 
@@ -210,7 +189,7 @@ pub struct ResultsStatus {
 
 struct Open {
     writer: RecordingWriter,
-    channels: Channels,
+    channels: ResultChannels,
     part: PathBuf,
     first_time_ns: u64,
     opened: Instant,
@@ -469,9 +448,7 @@ impl ResultsDir {
         let Some(o) = self.open.as_mut() else {
             return Ok(());
         };
-        let res = o
-            .channels
-            .write(&mut o.writer, r)
+        let res = write_record(&o.channels, &mut o.writer, r)
             .and_then(|()| o.writer.flush())
             // On the disk before the next record: a power cut keeps it.
             .and_then(|()| o.writer.sync_data());
@@ -502,7 +479,7 @@ impl ResultsDir {
         let part = self.dir.join(name);
         let made = (|| {
             let mut writer = RecordingWriter::create(&part, &self.bridge)?;
-            let channels = Channels::add(&mut writer, &self.bridge.id)?;
+            let channels = ResultChannels::add(&mut writer, &self.bridge.id)?;
             writer.flush()?;
             Ok::<_, RecordingError>((writer, channels))
         })();
@@ -574,9 +551,9 @@ impl ResultsDir {
             let tmp = part.with_extension("tmp");
             let write = || -> Result<(), ResultsError> {
                 let mut w = RecordingWriter::create(&tmp, &bridge)?;
-                let ch = Channels::add(&mut w, &bridge.id)?;
+                let ch = ResultChannels::add(&mut w, &bridge.id)?;
                 for r in &records {
-                    ch.write(&mut w, r)?;
+                    write_record(&ch, &mut w, r)?;
                 }
                 w.finish_synced()?;
                 Ok(())
