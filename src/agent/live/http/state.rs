@@ -109,8 +109,6 @@ struct Inner {
     evicted_through: Option<u64>,
     /// Newest last, at most `history_traces` and `history_trace_bytes` (but the newest).
     traces: VecDeque<Arc<EvidenceWindow>>,
-    /// Bytes of the samples in `traces`.
-    trace_bytes: usize,
     /// Newest last, at most `history_alerts`.
     alerts: VecDeque<Arc<Alert>>,
     /// Newest last, at most [`MODAL_HISTORY`].
@@ -215,12 +213,12 @@ impl HttpState {
         if let Some(t) = trace.filter(|_| self.history_traces > 0) {
             g.traces.retain(|x| x.event_id != t.event_id);
             g.traces.push_back(Arc::new(t));
-            g.trace_bytes = g.traces.iter().map(|x| trace_bytes(x)).sum();
+            let mut bytes: usize = g.traces.iter().map(|x| trace_bytes(x)).sum();
             while g.traces.len() > self.history_traces
-                || (g.traces.len() > 1 && g.trace_bytes > self.history_trace_bytes)
+                || (g.traces.len() > 1 && bytes > self.history_trace_bytes)
             {
                 if let Some(old) = g.traces.pop_front() {
-                    g.trace_bytes -= trace_bytes(&old);
+                    bytes -= trace_bytes(&old);
                 }
             }
         }
