@@ -19,7 +19,8 @@
 //! Throughput is in sensor samples (strain + acceleration) per second. Run:
 //! `cargo bench --bench replay`.
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::measurement::WallTime;
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion, Throughput};
 use daf::agent::core::config::AgentConfig;
 use daf::agent::replay::replay;
 use daf::recording::{Payload, ReaderOptions, RecordingReader, RecordingWriter};
@@ -176,6 +177,17 @@ fn decode(path: &Path, decode_other: bool) -> (f64, u64) {
     (sum, n)
 }
 
+/// `pipeline`: [`replay`] of `file` with the default configuration and no sinks.
+fn bench_pipeline(g: &mut BenchmarkGroup<'_, WallTime>, file: &Path) {
+    let inputs = vec![file.to_path_buf()];
+    g.bench_function("pipeline", |b| {
+        b.iter(|| {
+            let o = replay(black_box(&inputs), AgentConfig::default(), &mut []).expect("replay");
+            black_box(o.events.len())
+        })
+    });
+}
+
 fn replay_bench(c: &mut Criterion) {
     let dir = tempfile::tempdir().expect("temp dir");
     let path = generate(dir.path());
@@ -206,14 +218,7 @@ fn replay_bench(c: &mut Criterion) {
         let mut g = c.benchmark_group(*name);
         g.sample_size(10);
         g.throughput(Throughput::Elements(samples));
-        let inputs = vec![f.clone()];
-        g.bench_function("pipeline", |b| {
-            b.iter(|| {
-                let o =
-                    replay(black_box(&inputs), AgentConfig::default(), &mut []).expect("replay");
-                black_box(o.events.len())
-            })
-        });
+        bench_pipeline(&mut g, f);
         g.finish();
     }
     for (group, file) in [
@@ -231,14 +236,7 @@ fn replay_bench(c: &mut Criterion) {
         g.bench_function("decode_all_topics", |b| {
             b.iter(|| black_box(decode(black_box(file), true)))
         });
-        let inputs = vec![file.clone()];
-        g.bench_function("pipeline", |b| {
-            b.iter(|| {
-                let o =
-                    replay(black_box(&inputs), AgentConfig::default(), &mut []).expect("replay");
-                black_box(o.events.len())
-            })
-        });
+        bench_pipeline(&mut g, file);
         g.finish();
     }
 }
