@@ -356,18 +356,27 @@ impl Row {
     }
 }
 
-/// Run crossing `index` of the study.
+/// The fleet generator of a study (built once: its PERT tables cost more than a crossing's
+/// draw).
+pub fn fleet(cfg: &StudyConfig) -> Result<FleetGenerator, StudyError> {
+    let mut fleet = FleetGenerator::new(cfg.class).map_err(|why| StudyError::Config {
+        file: "study".into(),
+        why: why.to_string(),
+    })?;
+    fleet.vary_mechanics = cfg.vary_mechanics;
+    fleet.speed_sd_kmh = cfg.speed_sd_kmh;
+    Ok(fleet)
+}
+
+/// Run crossing `index` of the study with its [`fleet`].
 pub fn crossing(
     cfg: &StudyConfig,
     bridges: &[(stock::StockBridge, f64)],
+    fleet: &FleetGenerator,
     index: u64,
 ) -> Result<Row, StudyError> {
     let (b, fn_hz) = &bridges[(index % bridges.len() as u64) as usize];
     let seed = item_seed(cfg.seed, index);
-    let mut fleet =
-        FleetGenerator::new(cfg.class).map_err(|source| StudyError::Solver { index, source })?;
-    fleet.vary_mechanics = cfg.vary_mechanics;
-    fleet.speed_sd_kmh = cfg.speed_sd_kmh;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     // Redraw the rare vehicle the body derivation refuses (deterministically).
     let mut v = fleet.draw(&mut rng);
@@ -523,6 +532,7 @@ pub fn run(
         .append(true)
         .open(&file)
         .map_err(io(&file))?;
+    let fleet = fleet(cfg)?;
     let t0 = std::time::Instant::now();
     let batch = 4 * rayon::current_num_threads().max(1) * 8;
     let mut computed = 0u64;
@@ -530,7 +540,7 @@ pub fn run(
     for chunk in todo.chunks(batch) {
         let rows: Vec<Result<Row, StudyError>> = chunk
             .par_iter()
-            .map(|&i| crossing(cfg, &bridges, i))
+            .map(|&i| crossing(cfg, &bridges, &fleet, i))
             .collect();
         let mut text = String::new();
         for r in rows {
