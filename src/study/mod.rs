@@ -396,6 +396,7 @@ pub fn crossing(
         approach_m: cfg.approach_m,
         solver: SolverOptions {
             dt_s: auto_dt_s(b.span_m, speed),
+            stop_when_peak_settled: true,
             ..SolverOptions::default()
         },
     };

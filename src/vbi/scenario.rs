@@ -361,6 +361,34 @@ mod tests {
         assert_eq!(run(1), run(2));
     }
 
+    /// The energy bound that ends the tail early: the peak is the same to the bit, the cut
+    /// is real, and no sample of the full tail beyond the cut reaches the peak (so a wrong
+    /// bound that cut too early would fail here, on a lively light-vehicle case too).
+    #[test]
+    fn tail_cut_by_the_energy_bound_keeps_the_peak_to_the_bit() {
+        let cases = [
+            (10.0, VehicleClass::Bd7, 95.0, 1),
+            (20.0, VehicleClass::TwoAxle, 110.0, 2),
+            (30.0, VehicleClass::Sa6, 70.0, 3),
+            (40.0, VehicleClass::Bd7, 60.0, 4),
+        ];
+        for (span, class, kmh, seed) in cases {
+            let mut spec = CrossingSpec::stock(span, class, kmh, seed).unwrap();
+            spec.solver.tail_s = 3.0;
+            let full = run_crossing(&spec).unwrap();
+            spec.solver.stop_when_peak_settled = true;
+            let cut = run_crossing(&spec).unwrap();
+            assert_eq!(cut.peak, full.peak, "{span} m {kmh} km/h");
+            let n = cut.result.len();
+            assert!(n < full.result.len(), "{span} m: the tail was not cut");
+            assert_eq!(cut.result.moment_nm[..], full.result.moment_nm[..n]);
+            let later = full.result.moment_nm[n..]
+                .iter()
+                .fold(f64::NEG_INFINITY, |a, &b| a.max(b.abs()));
+            assert!(later < full.peak.total_moment_nm, "{span} m");
+        }
+    }
+
     #[test]
     fn custom_bridge_errors_name_keys() {
         let b = BridgeSection {

@@ -37,6 +37,20 @@ impl Band {
         Band { lo, rows }
     }
 
+    /// xᵀ M x.
+    pub(super) fn quad(&self, x: &[f64]) -> f64 {
+        let mut q = 0.0;
+        for (i, (row, &l)) in self.rows.iter().zip(&self.lo).enumerate() {
+            let s: f64 = row
+                .iter()
+                .zip(&x[l..l + row.len()])
+                .map(|(a, b)| a * b)
+                .sum();
+            q += x[i] * s;
+        }
+        q
+    }
+
     /// out −= M x.
     pub(super) fn matvec_sub(&self, x: &[f64], out: &mut [f64]) {
         for (i, (row, &l)) in self.rows.iter().zip(&self.lo).enumerate() {

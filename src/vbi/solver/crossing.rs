@@ -68,6 +68,9 @@ pub fn simulate(
     c.record();
     for step in 1..=c.n_steps {
         c.step(step)?;
+        if c.peak_settled(step) {
+            break;
+        }
     }
     Ok(c.finish())
 }
@@ -114,7 +117,60 @@ struct Crossing<'a> {
     bridge_at_rest: bool,
     /// Some axle is still to leave the bridge: the vehicles act on it.
     vehicles_active: bool,
+    /// [`SolverOptions::stop_when_peak_settled`]: the bound of the free vibration's moment.
+    tail_bound: Option<TailBound>,
+    /// Largest total moment recorded so far and its sample.
+    max_moment: (f64, usize),
+    /// Consecutive steps without any load from the vehicles.
+    unloaded_steps: usize,
     out: CrossingResult,
+}
+
+/// The bound on the midspan moment of the unloaded bridge: with no load, Newmark's average
+/// acceleration satisfies `M ü + C u̇ + K u = 0` at every step and changes the energy
+/// `E = ½uᵀKu + ½u̇ᵀMu̇` by `−Δt/4 (u̇ₙ + u̇ₙ₊₁)ᵀ C (u̇ₙ + u̇ₙ₊₁) ≤ 0`; the moment recovery
+/// is linear, `m = gᵀu + hᵀu̇` once `ü = −M⁻¹(C u̇ + K u)` is substituted, so every later
+/// `|m| ≤ √(2E)·√(gᵀK⁻¹g + hᵀM⁻¹h)`.
+struct TailBound {
+    /// `√(gᵀK⁻¹g + hᵀM⁻¹h)`.
+    per_sqrt_energy: f64,
+    mb: Band,
+}
+
+impl TailBound {
+    fn new(beam: &Beam) -> Option<TailBound> {
+        let nb = beam.n_free;
+        let z = vec![0.0; nb];
+        // The recovery's coefficients on u, u̇ and ü, by unit vectors (it is linear).
+        let coef = |which: usize| -> DVector<f64> {
+            DVector::from_fn(nb, |i, _| {
+                let mut e = vec![0.0; nb];
+                e[i] = 1.0;
+                match which {
+                    0 => beam.midspan_moment(&e, &z, &z, &[]),
+                    1 => beam.midspan_moment(&z, &e, &z, &[]),
+                    _ => beam.midspan_moment(&z, &z, &e, &[]),
+                }
+            })
+        };
+        let (gu, gv, ga) = (coef(0), coef(1), coef(2));
+        let mchol = beam.m.clone().cholesky()?;
+        let kchol = beam.k.clone().cholesky()?;
+        let p = mchol.solve(&ga);
+        let g = gu - &beam.k * &p;
+        let h = gv - &beam.c * &p;
+        let q = g.dot(&kchol.solve(&g)) + h.dot(&mchol.solve(&h));
+        Some(TailBound {
+            per_sqrt_energy: q.max(0.0).sqrt(),
+            mb: Band::new(&beam.m, bandwidth(&beam.m)),
+        })
+    }
+
+    /// The largest |midspan moment| of any later step of the unloaded bridge in state (u, u̇).
+    fn bound(&self, kb: &Band, u: &[f64], v: &[f64]) -> f64 {
+        let energy = 0.5 * kb.quad(u) + 0.5 * self.mb.quad(v);
+        (2.0 * energy.max(0.0)).sqrt() * self.per_sqrt_energy
+    }
 }
 
 impl<'a> Crossing<'a> {
@@ -316,6 +372,15 @@ impl<'a> Crossing<'a> {
             cap: DMatrix::<f64>::zeros(r, r),
             bridge_at_rest: false,
             vehicles_active: true,
+            tail_bound: if opts.stop_when_peak_settled {
+                Some(TailBound::new(beam).ok_or(VbiError::Singular {
+                    what: "bridge mass or stiffness (tail bound)".into(),
+                })?)
+            } else {
+                None
+            },
+            max_moment: (f64::NEG_INFINITY, 0),
+            unloaded_steps: 0,
             out,
         })
     }
@@ -360,6 +425,22 @@ impl<'a> Crossing<'a> {
         Ok(())
     }
 
+    /// [`SolverOptions::stop_when_peak_settled`]: after two unloaded steps, no later sample
+    /// can exceed the largest total moment so far, and the sample after it is recorded (the
+    /// peak's refinement reads it).
+    fn peak_settled(&self, step: usize) -> bool {
+        let Some(tb) = &self.tail_bound else {
+            return false;
+        };
+        let (m_max, i_max) = self.max_moment;
+        if self.unloaded_steps < 2 || i_max >= step {
+            return false;
+        }
+        let nb = self.nb;
+        // 1e-9: rounding can grow the energy by ~1e-16 a step.
+        tb.bound(&self.kb, &self.u[..nb], &self.v[..nb]) * (1.0 + 1e-9) < m_max
+    }
+
     /// Records the outputs of the current state.
     fn record(&mut self) {
         let (beam, opts, nb) = (self.beam, self.opts, self.nb);
@@ -369,6 +450,9 @@ impl<'a> Crossing<'a> {
         self.statics.clear();
         let mut tyre = Vec::new();
         for (c, k) in self.contacts.iter().zip(&self.kin) {
+            if !(k.on || opts.record_contacts) {
+                continue;
+            }
             let p = tyre_force(c, k, u, v);
             if opts.record_contacts {
                 tyre.push(p);
@@ -382,14 +466,29 @@ impl<'a> Crossing<'a> {
             Some(d) => (u[d], v[d], a[d]),
             None => (0.0, 0.0, 0.0),
         };
+        if self.forces.is_empty() {
+            self.unloaded_steps += 1;
+        } else {
+            self.unloaded_steps = 0;
+        }
+        let (moment, static_moment) = if self.bridge_at_rest && self.forces.is_empty() {
+            // What the recovery gives for a bridge at rest and unloaded, without the work.
+            (0.0, 0.0)
+        } else {
+            (
+                beam.midspan_moment(ub, &v[..nb], &a[..nb], &self.forces),
+                beam.static_midspan_moment(&self.statics),
+            )
+        };
         let out = &mut self.out;
+        if moment >= self.max_moment.0 {
+            self.max_moment = (moment, out.moment_nm.len());
+        }
         out.deflection_m.push(w);
         out.velocity_mps.push(wd);
         out.accel_mps2.push(wdd);
-        out.moment_nm
-            .push(beam.midspan_moment(ub, &v[..nb], &a[..nb], &self.forces));
-        out.static_moment_nm
-            .push(beam.static_midspan_moment(&self.statics));
+        out.moment_nm.push(moment);
+        out.static_moment_nm.push(static_moment);
         if opts.record_contacts {
             out.contact_forces_n.push(tyre);
         }
@@ -416,7 +515,9 @@ impl<'a> Crossing<'a> {
             self.vehicles_active = false;
         }
         let (u, v, a) = (&self.u, &self.v, &self.a);
-        for i in 0..ntot {
+        // A bridge at rest has zero predictors (they stay as they were set, 0).
+        let from = if self.bridge_at_rest { nb } else { 0 };
+        for i in from..ntot {
             self.uh[i] = u[i] + dt * v[i] + (0.5 - BETA) * dt * dt * a[i];
             self.vh[i] = v[i] + (1.0 - GAMMA) * dt * a[i];
         }

@@ -83,6 +83,13 @@ pub struct SolverOptions {
     /// Extra points where the deflection is recorded, m.
     #[serde(default)]
     pub probes_m: Vec<f64>,
+    /// End the free-vibration tail as soon as no later sample can exceed the largest total
+    /// moment so far: the bridge's energy `½uᵀKu + ½u̇ᵀMu̇` never grows under Newmark's
+    /// average acceleration without load, which bounds the midspan moment of every later
+    /// step. The peak ([`CrossingResult::peak`]) is unchanged to the bit; the histories and
+    /// the final state end where the tail was cut. Population studies set it.
+    #[serde(default)]
+    pub stop_when_peak_settled: bool,
 }
 
 impl Default for SolverOptions {
@@ -94,6 +101,7 @@ impl Default for SolverOptions {
             record_contacts: false,
             record_vehicle: false,
             probes_m: vec![],
+            stop_when_peak_settled: false,
         }
     }
 }
