@@ -274,10 +274,16 @@ pub struct RatesSection {
     pub accel_hz: Option<f64>,
     /// Duration of one sample batch, s (default 0.1): a whole number of samples of each.
     pub batch_s: Option<f64>,
-    /// Rate of the truth series `sim/{id}/truth/midspan`, Hz (default the strain rate, which
-    /// it must divide; 0: no truth series). The series is most of a simulated file.
+    /// Rate of the truth series `sim/{id}/truth/midspan`, Hz, which must divide the strain
+    /// rate (default [`DEFAULT_TRUTH_SERIES_HZ`] where it does, else the strain rate; 0: no
+    /// truth series). One message per sample: at the strain rate it would be most of a file.
     pub truth_series_hz: Option<f64>,
 }
+
+/// Default rate of the truth series, Hz: the truth's DAF and peak are in the crossings
+/// record exactly; the series is for plots and checks, and one message per sample at 1 kHz
+/// was 90 % of a simulated file's bytes and half of `daf simulate`'s time (issue 18).
+pub const DEFAULT_TRUTH_SERIES_HZ: f64 = 100.0;
 
 /// What the command line says, applied over the file (each `Some` wins).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -876,7 +882,14 @@ fn resolve_rates(r: &RatesSection, p: &mut Problems) -> Option<Rates> {
     };
     let sb = per_batch("strain", ps, p);
     let ab = per_batch("accel", pa, p);
-    let truth_hz = r.truth_series_hz.unwrap_or(strain_hz);
+    let truth_hz = r.truth_series_hz.unwrap_or_else(|| {
+        let every = strain_hz / DEFAULT_TRUTH_SERIES_HZ;
+        if every >= 1.0 && (every - every.round()).abs() < 1e-9 {
+            DEFAULT_TRUTH_SERIES_HZ
+        } else {
+            strain_hz
+        }
+    });
     let every = strain_hz / truth_hz;
     let truth_every = if truth_hz == 0.0 {
         0
