@@ -514,12 +514,17 @@ impl<'a> Crossing<'a> {
             // Every axle has left: the vehicles no longer act on the bridge.
             self.vehicles_active = false;
         }
-        let (u, v, a) = (&self.u, &self.v, &self.a);
-        // A bridge at rest has zero predictors (they stay as they were set, 0).
+        // A bridge at rest has zero predictors (they stay as they were set, 0). Zipped
+        // slices, not indices: the loops vectorise (the same arithmetic).
         let from = if self.bridge_at_rest { nb } else { 0 };
-        for i in from..ntot {
-            self.uh[i] = u[i] + dt * v[i] + (0.5 - BETA) * dt * dt * a[i];
-            self.vh[i] = v[i] + (1.0 - GAMMA) * dt * a[i];
+        let (u, v, a) = (&self.u[from..ntot], &self.v[from..ntot], &self.a[from..ntot]);
+        for ((uh, vh), ((u, v), a)) in self.uh[from..ntot]
+            .iter_mut()
+            .zip(&mut self.vh[from..ntot])
+            .zip(u.iter().zip(v).zip(a))
+        {
+            *uh = u + dt * v + (0.5 - BETA) * dt * dt * a;
+            *vh = v + (1.0 - GAMMA) * dt * a;
         }
         if self.vehicles_active {
             kinematics(
@@ -545,11 +550,15 @@ impl<'a> Crossing<'a> {
         }
         // Update.
         let upto = if self.vehicles_active { ntot } else { nb };
-        let y = &self.y;
-        for i in 0..upto {
-            self.a[i] = y[i];
-            self.u[i] = self.uh[i] + BETA * dt * dt * y[i];
-            self.v[i] = self.vh[i] + GAMMA * dt * y[i];
+        let (y, uh, vh) = (&self.y[..upto], &self.uh[..upto], &self.vh[..upto]);
+        for ((u, v), ((a, y), (uh, vh))) in self.u[..upto]
+            .iter_mut()
+            .zip(&mut self.v[..upto])
+            .zip(self.a[..upto].iter_mut().zip(y).zip(uh.iter().zip(vh)))
+        {
+            *a = *y;
+            *u = uh + BETA * dt * dt * y;
+            *v = vh + GAMMA * dt * y;
         }
         if self.bridge_at_rest {
             for i in 0..nb {
