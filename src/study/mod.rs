@@ -17,7 +17,7 @@ use crate::check::{Checker, ConfigError};
 use crate::vbi::beam::Beam;
 use crate::vbi::fleet::FleetGenerator;
 use crate::vbi::road::{RoadClass, RoadSpec};
-use crate::vbi::scenario::{item_seed, run_crossing, CrossingSpec, APPROACH_M};
+use crate::vbi::scenario::{item_seed, run_crossing, run_crossing_on, CrossingSpec, APPROACH_M};
 use crate::vbi::solver::{auto_dt_s, SolverOptions};
 use crate::vbi::stock;
 use crate::vbi::vehicle::VehicleClass;
@@ -368,14 +368,41 @@ pub fn fleet(cfg: &StudyConfig) -> Result<FleetGenerator, StudyError> {
     Ok(fleet)
 }
 
+/// A bridge of a study with its FE model, assembled once (its eigenvalues cost as much
+/// as a tenth of a crossing).
+pub struct StudyBridge {
+    /// The Table 5.11 bridge.
+    pub stock: stock::StockBridge,
+    /// FE first natural frequency, Hz (the table's when the model fails).
+    pub fn_hz: f64,
+    /// The FE model; `None` when it fails (each crossing then reports why).
+    pub beam: Option<Beam>,
+}
+
+impl StudyBridge {
+    /// Assemble bridge `b` as the study describes it.
+    pub fn new(cfg: &StudyConfig, b: stock::StockBridge) -> StudyBridge {
+        let beam = Beam::new(&cfg.beam_spec(&b)).ok();
+        StudyBridge {
+            fn_hz: beam.as_ref().map_or(b.fn_hz, |m| m.frequencies_hz()[0]),
+            stock: b,
+            beam,
+        }
+    }
+}
+
 /// Run crossing `index` of the study with its [`fleet`].
 pub fn crossing(
     cfg: &StudyConfig,
-    bridges: &[(stock::StockBridge, f64)],
+    bridges: &[StudyBridge],
     fleet: &FleetGenerator,
     index: u64,
 ) -> Result<Row, StudyError> {
-    let (b, fn_hz) = &bridges[(index % bridges.len() as u64) as usize];
+    let StudyBridge {
+        stock: b,
+        fn_hz,
+        beam,
+    } = &bridges[(index % bridges.len() as u64) as usize];
     let seed = item_seed(cfg.seed, index);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     // Redraw the rare vehicle the body derivation refuses (deterministically).
@@ -400,7 +427,11 @@ pub fn crossing(
             ..SolverOptions::default()
         },
     };
-    let out = run_crossing(&spec).map_err(|source| StudyError::Solver { index, source })?;
+    let out = match beam {
+        Some(beam) => run_crossing_on(beam, &spec),
+        None => run_crossing(&spec),
+    }
+    .map_err(|source| StudyError::Solver { index, source })?;
     let p = out.peak;
     Ok(Row {
         index,
@@ -513,15 +544,10 @@ pub fn run(
         }
         w.flush().map_err(io(&file))?;
     }
-    let bridges: Vec<(stock::StockBridge, f64)> = cfg
+    let bridges: Vec<StudyBridge> = cfg
         .bridges()
         .into_iter()
-        .map(|b| {
-            let f = Beam::new(&cfg.beam_spec(&b))
-                .map(|m| m.frequencies_hz()[0])
-                .unwrap_or(b.fn_hz);
-            (b, f)
-        })
+        .map(|b| StudyBridge::new(cfg, b))
         .collect();
     let todo: Vec<u64> = (0..cfg.total())
         .filter(|i| i % shard.count == shard.index && !done_set.contains(i))

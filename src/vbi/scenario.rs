@@ -281,7 +281,13 @@ pub struct CrossingOutcome {
 
 /// Run one crossing.
 pub fn run_crossing(spec: &CrossingSpec) -> Result<CrossingOutcome, VbiError> {
-    let beam = Beam::new(&spec.beam)?;
+    run_crossing_on(&Beam::new(&spec.beam)?, spec)
+}
+
+/// [`run_crossing`] on `beam`, already assembled from `spec.beam` (a study's bridges are
+/// assembled once).
+pub fn run_crossing_on(beam: &Beam, spec: &CrossingSpec) -> Result<CrossingOutcome, VbiError> {
+    debug_assert_eq!(beam.spec, spec.beam);
     let vehicle = Vehicle::new(&spec.vehicle)?;
     let length = spec.vehicle.length_m();
     if !(spec.approach_m.is_finite() && spec.approach_m >= 0.0) {
@@ -303,7 +309,7 @@ pub fn run_crossing(spec: &CrossingSpec) -> Result<CrossingOutcome, VbiError> {
         speed_mps: spec.speed_mps,
         accel_mps2: 0.0,
     };
-    let result = simulate(&beam, &[on], &road, &spec.solver, None)?;
+    let result = simulate(beam, &[on], &road, &spec.solver, None)?;
     let peak = result.peak().ok_or(VbiError::Parameter {
         key: "solver".into(),
         why: "no output samples".into(),

@@ -517,7 +517,11 @@ impl<'a> Crossing<'a> {
         // A bridge at rest has zero predictors (they stay as they were set, 0). Zipped
         // slices, not indices: the loops vectorise (the same arithmetic).
         let from = if self.bridge_at_rest { nb } else { 0 };
-        let (u, v, a) = (&self.u[from..ntot], &self.v[from..ntot], &self.a[from..ntot]);
+        let (u, v, a) = (
+            &self.u[from..ntot],
+            &self.v[from..ntot],
+            &self.a[from..ntot],
+        );
         for ((uh, vh), ((u, v), a)) in self.uh[from..ntot]
             .iter_mut()
             .zip(&mut self.vh[from..ntot])
