@@ -391,12 +391,23 @@ impl StudyBridge {
     }
 }
 
-/// Run crossing `index` of the study with its [`fleet`].
+/// Run crossing `index` of the study with its [`fleet`], the tail ended by the energy bound
+/// ([`SolverOptions::stop_when_peak_settled`]; the row is the same to the bit).
 pub fn crossing(
     cfg: &StudyConfig,
     bridges: &[StudyBridge],
     fleet: &FleetGenerator,
     index: u64,
+) -> Result<Row, StudyError> {
+    crossing_with(cfg, bridges, fleet, index, true)
+}
+
+fn crossing_with(
+    cfg: &StudyConfig,
+    bridges: &[StudyBridge],
+    fleet: &FleetGenerator,
+    index: u64,
+    cut_tail: bool,
 ) -> Result<Row, StudyError> {
     let StudyBridge {
         stock: b,
@@ -423,7 +434,7 @@ pub fn crossing(
         approach_m: cfg.approach_m,
         solver: SolverOptions {
             dt_s: auto_dt_s(b.span_m, speed),
-            stop_when_peak_settled: true,
+            stop_when_peak_settled: cut_tail,
             ..SolverOptions::default()
         },
     };
@@ -659,6 +670,46 @@ pub fn read_study(path: &Path) -> Result<Vec<Row>, StudyError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 18's shortcuts of the study path (the fleet's tables and each bridge's model
+    /// built once, the tail ended by the energy bound, the resting bridge not stepped during
+    /// the approach) against the full path (everything built afresh for the crossing, the
+    /// whole tail integrated): 500 crossings over the 31 bridges, every row equal to the bit.
+    #[test]
+    fn five_hundred_study_crossings_equal_the_full_path_to_the_bit() {
+        let mut cfg: StudyConfig =
+            toml::from_str(&std::fs::read_to_string("config/studies/bd7-stock.toml").unwrap())
+                .unwrap();
+        cfg.seed = 18;
+        let quick: Vec<StudyBridge> = cfg
+            .bridges()
+            .into_iter()
+            .map(|b| StudyBridge::new(&cfg, b))
+            .collect();
+        let fresh: Vec<StudyBridge> = quick
+            .iter()
+            .map(|b| StudyBridge {
+                stock: b.stock,
+                fn_hz: b.fn_hz,
+                beam: None,
+            })
+            .collect();
+        let shared = fleet(&cfg).unwrap();
+        let pairs: Vec<(Row, Row)> = (0..500u64)
+            .into_par_iter()
+            .map(|i| {
+                let fast = crossing(&cfg, &quick, &shared, i).unwrap();
+                let full = crossing_with(&cfg, &fresh, &fleet(&cfg).unwrap(), i, false).unwrap();
+                (fast, full)
+            })
+            .collect();
+        for (fast, full) in &pairs {
+            assert_eq!(fast, full, "crossing {}", full.index);
+        }
+        // The rows are real crossings, not a degenerate case.
+        let mean = pairs.iter().map(|p| p.0.daf).sum::<f64>() / 500.0;
+        assert!(mean > 1.0 && mean < 1.2, "mean DAF {mean}");
+    }
 
     #[test]
     fn files_without_the_mass_column_use_the_stock_mass_or_say_why_not() {
