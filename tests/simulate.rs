@@ -276,22 +276,26 @@ fn noise_free_strain_is_m_c_over_ei_and_series_match() {
     let c_over_ei = model.gauge_c_m / model.spec.ei_nm2 * 1e6;
     let strain = samples(&rec.strain);
     let accel = samples(&rec.accel);
-    assert_eq!(strain.len(), rec.series.len());
-    for ((t, v), ts) in strain.iter().zip(&rec.series) {
-        assert_eq!(ts["t_ns"].as_u64().unwrap(), *t);
+    // The truth series is at its default 100 Hz: every tenth 1 kHz strain sample.
+    let by_t: BTreeMap<u64, &serde_json::Value> = rec
+        .series
+        .iter()
+        .map(|v| (v["t_ns"].as_u64().unwrap(), v))
+        .collect();
+    assert_eq!(rec.series.len(), strain.len().div_ceil(10));
+    let mut matched = 0;
+    for (t, v) in &strain {
+        let Some(ts) = by_t.get(t) else { continue };
         let m = ts["moment_nm"].as_f64().unwrap();
         assert!(
             (v - m * c_over_ei).abs() <= 1e-9 * v.abs().max(1.0),
             "{v} vs {}",
             m * c_over_ei
         );
+        matched += 1;
     }
-    // Acceleration at 200 Hz: every second sample sits on a strain sample.
-    let by_t: BTreeMap<u64, &serde_json::Value> = rec
-        .series
-        .iter()
-        .map(|v| (v["t_ns"].as_u64().unwrap(), v))
-        .collect();
+    assert_eq!(matched, rec.series.len());
+    // Acceleration at the same 1 kHz: each series row sits on an acceleration sample.
     let mut matched = 0;
     for (t, a) in &accel {
         if let Some(ts) = by_t.get(t) {
@@ -299,7 +303,7 @@ fn noise_free_strain_is_m_c_over_ei_and_series_match() {
             matched += 1;
         }
     }
-    assert_eq!(matched, strain.len());
+    assert_eq!(matched, rec.series.len());
     // The sampled strain peaks near each truth peak and never above it by more than rounding.
     for t in &rec.truth {
         let max = strain
