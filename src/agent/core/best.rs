@@ -349,6 +349,43 @@ struct FitData {
     h: f64,
     /// `tau.last − tau.first`, s.
     duration: f64,
+    /// The baseline columns' sums, the same at every speed ([`BaselineSums`]).
+    base: BaselineSums,
+}
+
+/// `Σ1, Σl, Σl², Σy, Σy·l, Σy²` over the blocks, `l = τ/D`: computed once per event rather
+/// than once per searched speed (issue 18; the same sums, so the same bits).
+#[derive(Debug, Clone, Copy)]
+struct BaselineSums {
+    s1: f64,
+    sl: f64,
+    sll: f64,
+    sy: f64,
+    syl: f64,
+    syy: f64,
+}
+
+impl BaselineSums {
+    fn of(tau: &[f64], y: &[f64], duration: f64) -> Self {
+        let (mut s1, mut sl, mut sll, mut sy, mut syl, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for (t, yj) in tau.iter().zip(y) {
+            let l = t / duration;
+            s1 += 1.0;
+            sl += l;
+            sll += l * l;
+            sy += yj;
+            syl += yj * l;
+            syy += yj * yj;
+        }
+        Self {
+            s1,
+            sl,
+            sll,
+            sy,
+            syl,
+            syy,
+        }
+    }
 }
 
 impl FitData {
@@ -446,15 +483,17 @@ fn fit_data(
         }
     }
     let scale = m.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1.0);
-    let y = m.iter().map(|v| v / scale).collect();
+    let y: Vec<f64> = m.iter().map(|v| v / scale).collect();
     let h = k as f64 * st.period_ns as f64 / 1e9;
     let duration = (tau[nb - 1] - tau[0]).max(h);
+    let base = BaselineSums::of(&tau, &y, duration);
     FitData {
         tau,
         y,
         scale,
         h,
         duration,
+        base,
     }
 }
 
@@ -494,34 +533,48 @@ fn presence(fd: &FitData, frac: f64) -> Option<(usize, usize)> {
 /// `½·xᵀGx − hᵀx` with `x_i ≥ 0` for `i < n_con` and `x_i` free for `i ≥ n_con`. Hand
 /// written: no maintained Rust crate offers NNLS, and the Toeplitz Gram is built cheaply
 /// outside (a general solver would form `AᵀA` itself).
+///
+/// Cost (issue 18): `x` is zero outside the passive set, so the gradient `h − G·x` sums
+/// the passive columns only, and the passive solves reuse one workspace ([`PassiveSolver`]).
+/// `perf record` of `daf replay` had nalgebra's product with the whole `G` at 18 % and the
+/// per-solve allocations and Cholesky at 15 %. The answers are bit-identical to the
+/// nalgebra version (`nnls_is_bit_identical_to_the_nalgebra_reference` keeps it as the
+/// reference and compares every bit).
 fn nnls_normal(g: &DMatrix<f64>, h: &DVector<f64>, n_con: usize) -> (DVector<f64>, Vec<bool>) {
     let n = h.len();
+    let gs = g.as_slice();
+    let hs = h.as_slice();
     let mut passive = vec![false; n];
     for p in passive.iter_mut().skip(n_con) {
         *p = true;
     }
-    let scale = h.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1e-300);
+    let scale = hs.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1e-300);
     let tol = 1e-10 * scale;
-    let mut x = if n_con < n {
-        solve_passive(g, h, &passive)
-    } else {
-        DVector::zeros(n)
-    };
+    let mut ws = PassiveSolver::new(n);
+    let mut x = vec![0.0; n];
+    if n_con < n {
+        ws.solve(g, hs, &passive, &mut x);
+    }
+    let mut z = vec![0.0; n];
+    let mut gx = vec![0.0; n];
     let mut excluded = vec![false; n];
     for _outer in 0..3 * n + 10 {
-        let w = h - g * &x;
+        sparse_gx(gs, n, &x, &passive, &mut gx);
         let mut best = None;
         let mut bw = tol;
         for i in 0..n_con {
-            if !passive[i] && !excluded[i] && w[i] > bw {
-                bw = w[i];
-                best = Some(i);
+            if !passive[i] && !excluded[i] {
+                let w = hs[i] - gx[i];
+                if w > bw {
+                    bw = w;
+                    best = Some(i);
+                }
             }
         }
         let Some(j) = best else { break };
         passive[j] = true;
         for _inner in 0..n + 5 {
-            let z = solve_passive(g, h, &passive);
+            ws.solve(g, hs, &passive, &mut z);
             let mut alpha = f64::INFINITY;
             for i in 0..n_con {
                 if passive[i] && z[i] <= 0.0 {
@@ -531,10 +584,12 @@ fn nnls_normal(g: &DMatrix<f64>, h: &DVector<f64>, n_con: usize) -> (DVector<f64
                 }
             }
             if !alpha.is_finite() {
-                x = z;
+                x.copy_from_slice(&z);
                 break;
             }
-            x += (z - &x) * alpha;
+            for (xi, zi) in x.iter_mut().zip(&z) {
+                *xi += (zi - *xi) * alpha;
+            }
             let mut removed_new = false;
             for i in 0..n_con {
                 if passive[i] && x[i] <= 1e-14 * scale {
@@ -552,36 +607,153 @@ fn nnls_normal(g: &DMatrix<f64>, h: &DVector<f64>, n_con: usize) -> (DVector<f64
             }
         }
     }
-    (x, passive)
+    (DVector::from_vec(x), passive)
 }
 
-/// Least squares on the passive set (zero elsewhere), Cholesky with a tiny ridge fallback.
-fn solve_passive(g: &DMatrix<f64>, h: &DVector<f64>, passive: &[bool]) -> DVector<f64> {
-    let idx: Vec<usize> = (0..h.len()).filter(|&i| passive[i]).collect();
-    let p = idx.len();
-    let mut out = DVector::zeros(h.len());
-    if p == 0 {
-        return out;
-    }
-    let mut gp = DMatrix::from_fn(p, p, |a, b| g[(idx[a], idx[b])]);
-    let hp = DVector::from_fn(p, |a, _| h[idx[a]]);
-    let z = match gp.clone().cholesky() {
-        Some(c) => c.solve(&hp),
-        None => {
-            let tr = (0..p).map(|a| gp[(a, a)]).sum::<f64>() / p as f64;
-            for a in 0..p {
-                gp[(a, a)] += 1e-12 * tr.max(1e-300);
-            }
-            match gp.clone().cholesky() {
-                Some(c) => c.solve(&hp),
-                None => gp.lu().solve(&hp).unwrap_or_else(|| DVector::zeros(p)),
+/// `G·x` (G column-major `n×n`) summed over the passive columns only, where `x` can be
+/// non-zero: the same sums, in the same order, as nalgebra's `&g * &x` (column by column).
+fn sparse_gx(gs: &[f64], n: usize, x: &[f64], passive: &[bool], gx: &mut [f64]) {
+    gx.fill(0.0);
+    for (j, col) in gs.chunks_exact(n).enumerate() {
+        if passive[j] {
+            let xj = x[j];
+            for (y, gij) in gx.iter_mut().zip(col) {
+                *y += gij * xj;
             }
         }
-    };
-    for (a, &i) in idx.iter().enumerate() {
-        out[i] = z[a];
     }
-    out
+}
+
+/// Least squares on the passive set (zero elsewhere): Cholesky with a tiny ridge fallback,
+/// over a reused buffer. The factorisation and the two triangular solves are written out
+/// with the operation order of nalgebra's `Cholesky::new` and `solve` (left-looking
+/// column updates; the back substitution's dot product in nalgebra's eight accumulators),
+/// so the result is bit-identical to theirs; the rare fallback is nalgebra's own.
+struct PassiveSolver {
+    idx: Vec<usize>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl PassiveSolver {
+    fn new(n: usize) -> Self {
+        Self {
+            idx: Vec::with_capacity(n),
+            a: Vec::with_capacity(n * n),
+            b: Vec::with_capacity(n),
+        }
+    }
+
+    fn solve(&mut self, g: &DMatrix<f64>, h: &[f64], passive: &[bool], out: &mut [f64]) {
+        out.fill(0.0);
+        self.idx.clear();
+        self.idx.extend((0..h.len()).filter(|&i| passive[i]));
+        let p = self.idx.len();
+        if p == 0 {
+            return;
+        }
+        let n = h.len();
+        let gs = g.as_slice();
+        self.a.clear();
+        for &c in &self.idx {
+            let col = &gs[c * n..(c + 1) * n];
+            self.a.extend(self.idx.iter().map(|&r| col[r]));
+        }
+        self.b.clear();
+        self.b.extend(self.idx.iter().map(|&i| h[i]));
+        if cholesky_in_place(&mut self.a, p) {
+            cholesky_solve_in_place(&self.a, p, &mut self.b);
+        } else {
+            let gp = DMatrix::from_fn(p, p, |a, b| g[(self.idx[a], self.idx[b])]);
+            let hp = DVector::from_column_slice(&self.b);
+            let z = solve_ridge_fallback(gp, &hp);
+            self.b.copy_from_slice(z.as_slice());
+        }
+        for (a, &i) in self.idx.iter().enumerate() {
+            out[i] = self.b[a];
+        }
+    }
+}
+
+/// Lower Cholesky factor of the column-major `p×p` matrix `a`, in place (nalgebra's
+/// `Cholesky::new_internal`, the same operations in the same order); `false` where
+/// nalgebra gives `None` (a zero, negative or NaN pivot).
+fn cholesky_in_place(a: &mut [f64], p: usize) -> bool {
+    for j in 0..p {
+        for k in 0..j {
+            let factor = -a[j + k * p];
+            let (left, right) = a.split_at_mut(j * p);
+            let col_k = &left[k * p + j..(k + 1) * p];
+            let col_j = &mut right[j..p];
+            for (y, xk) in col_j.iter_mut().zip(col_k) {
+                *y += factor * xk;
+            }
+        }
+        let diag = a[j + j * p];
+        if diag <= 0.0 || diag.is_nan() {
+            return false;
+        }
+        let denom = diag.sqrt();
+        a[j + j * p] = denom;
+        for v in &mut a[j * p + j + 1..(j + 1) * p] {
+            *v /= denom;
+        }
+    }
+    true
+}
+
+/// Solves `L·Lᵀ·x = b` in place (nalgebra's `Cholesky::solve`: forward substitution by
+/// columns, back substitution by dot products).
+fn cholesky_solve_in_place(l: &[f64], p: usize, b: &mut [f64]) {
+    for i in 0..p {
+        let coeff = b[i] / l[i + i * p];
+        b[i] = coeff;
+        let col = &l[i * p + i + 1..(i + 1) * p];
+        for (y, li) in b[i + 1..].iter_mut().zip(col) {
+            *y += -coeff * li;
+        }
+    }
+    for i in (0..p).rev() {
+        let dot = dot8(&l[i * p + i + 1..(i + 1) * p], &b[i + 1..]);
+        b[i] = (b[i] - dot) / l[i + i * p];
+    }
+}
+
+/// nalgebra's `dot` for dynamic vectors: eight partial sums, combined (0+4), (1+5), (2+6),
+/// (3+7), then the tail; kept so that the back substitution matches it bit for bit.
+fn dot8(x: &[f64], y: &[f64]) -> f64 {
+    let len = x.len();
+    let mut res = 0.0;
+    let mut acc = [0.0f64; 8];
+    let mut i = 0;
+    while len - i >= 8 {
+        for (k, a) in acc.iter_mut().enumerate() {
+            *a += x[i + k] * y[i + k];
+        }
+        i += 8;
+    }
+    res += acc[0] + acc[4];
+    res += acc[1] + acc[5];
+    res += acc[2] + acc[6];
+    res += acc[3] + acc[7];
+    for k in i..len {
+        res += x[k] * y[k];
+    }
+    res
+}
+
+/// When the Cholesky of the passive Gram fails: a ridge of 1e-12 of its mean diagonal, then
+/// LU (nalgebra).
+fn solve_ridge_fallback(mut gp: DMatrix<f64>, hp: &DVector<f64>) -> DVector<f64> {
+    let p = gp.nrows();
+    let tr = (0..p).map(|a| gp[(a, a)]).sum::<f64>() / p as f64;
+    for a in 0..p {
+        gp[(a, a)] += 1e-12 * tr.max(1e-300);
+    }
+    match gp.clone().cholesky() {
+        Some(c) => c.solve(hp),
+        None => gp.lu().solve(hp).unwrap_or_else(|| DVector::zeros(p)),
+    }
 }
 
 /// A solved static model at one speed.
@@ -649,17 +821,14 @@ impl Fit {
 /// Appends the baseline rows/columns (ones, t/D) to a Gram matrix and right-hand side whose
 /// load part is filled, and returns `yᵀy`.
 fn baseline_terms(fd: &FitData, g: &mut DMatrix<f64>, h: &mut DVector<f64>, n_loads: usize) -> f64 {
-    let n = fd.y.len();
-    let (mut s1, mut sl, mut sll, mut sy, mut syl, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for j in 0..n {
-        let l = fd.lin(j);
-        s1 += 1.0;
-        sl += l;
-        sll += l * l;
-        sy += fd.y[j];
-        syl += fd.y[j] * l;
-        syy += fd.y[j] * fd.y[j];
-    }
+    let BaselineSums {
+        s1,
+        sl,
+        sll,
+        sy,
+        syl,
+        syy,
+    } = fd.base;
     let (b0, b1) = (n_loads, n_loads + 1);
     g[(b0, b0)] = s1;
     g[(b0, b1)] = sl;
@@ -678,7 +847,15 @@ fn finish_fit(
     n_loads: usize,
 ) -> Fit {
     let (x, passive) = nnls_normal(&g, &h, n_loads);
-    let rss = (syy - 2.0 * x.dot(&h) + x.dot(&(&g * &x))).max(0.0);
+    let mut gx = DVector::zeros(x.len());
+    sparse_gx(
+        g.as_slice(),
+        x.len(),
+        x.as_slice(),
+        &passive,
+        gx.as_mut_slice(),
+    );
+    let rss = (syy - 2.0 * x.dot(&h) + x.dot(&gx)).max(0.0);
     Fit {
         rss,
         x,
@@ -742,14 +919,43 @@ fn deconvolve(fd: &FitData, v: f64, l: f64, on: usize, off: usize, s: &BestSetti
         let gl = (s0 * fd.tau[j0] + fd.h * s1) / fd.duration;
         g[(a, nl + 1)] = gl;
         g[(nl + 1, a)] = gl;
-        h[a] = (0..len).map(|i| tri[i] * fd.y[j0 + i]).sum();
     }
+    correlate(&tri, &fd.y, &starts, &mut h.as_mut_slice()[..nl]);
     let syy = baseline_terms(fd, &mut g, &mut h, nl);
     let at_peak = starts
         .iter()
         .map(|&j0| il(v * (0.0 - fd.tau[j0]), l) / (0.25 * l))
         .collect();
     finish_fit(g, h, syy, at_peak, nl)
+}
+
+/// `out[a] = Σ_i tri[i]·y[starts[a] + i]`, each sum in index order from `-0.0` (as
+/// `Iterator::sum`), four of them interleaved so that their additions overlap: the same
+/// bits, and the serial sums were the largest part of `deconvolve` in `perf` (issue 18).
+fn correlate(tri: &[f64], y: &[f64], starts: &[usize], out: &mut [f64]) {
+    let len = tri.len();
+    let mut quads = starts.chunks_exact(4);
+    let mut outs = out.chunks_exact_mut(4);
+    for (js, o) in (&mut quads).zip(&mut outs) {
+        let (y0, y1, y2, y3) = (
+            &y[js[0]..js[0] + len],
+            &y[js[1]..js[1] + len],
+            &y[js[2]..js[2] + len],
+            &y[js[3]..js[3] + len],
+        );
+        let mut acc = [-0.0f64; 4];
+        for i in 0..len {
+            let t = tri[i];
+            acc[0] += t * y0[i];
+            acc[1] += t * y1[i];
+            acc[2] += t * y2[i];
+            acc[3] += t * y3[i];
+        }
+        o.copy_from_slice(&acc);
+    }
+    for (&j0, o) in quads.remainder().iter().zip(outs.into_remainder()) {
+        *o = tri.iter().zip(&y[j0..j0 + len]).map(|(t, v)| t * v).sum();
+    }
 }
 
 /// Moses' fit: loads at the given spacings at speed `v`, front axle entering at `t_enter`.
@@ -1318,6 +1524,167 @@ mod tests {
         let r = estimate(&b, &e, None, &BestSettings::default()).unwrap();
         assert_eq!(r.daf, None);
         assert!(r.flags.contains(&BestFlag::StaticFitNonpositive));
+    }
+
+    /// The nalgebra implementation that `nnls_normal` replaced (issue 18), kept as the
+    /// reference its answers must equal bit for bit.
+    /// Lawson–Hanson NNLS on the normal equations (Bro & de Jong's "fast NNLS"): minimises
+    /// `½·xᵀGx − hᵀx` with `x_i ≥ 0` for `i < n_con` and `x_i` free for `i ≥ n_con`. Hand
+    /// written: no maintained Rust crate offers NNLS, and the Toeplitz Gram is built cheaply
+    /// outside (a general solver would form `AᵀA` itself).
+    fn reference_nnls(
+        g: &DMatrix<f64>,
+        h: &DVector<f64>,
+        n_con: usize,
+    ) -> (DVector<f64>, Vec<bool>) {
+        let n = h.len();
+        let mut passive = vec![false; n];
+        for p in passive.iter_mut().skip(n_con) {
+            *p = true;
+        }
+        let scale = h.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1e-300);
+        let tol = 1e-10 * scale;
+        let mut x = if n_con < n {
+            reference_solve_passive(g, h, &passive)
+        } else {
+            DVector::zeros(n)
+        };
+        let mut excluded = vec![false; n];
+        for _outer in 0..3 * n + 10 {
+            let w = h - g * &x;
+            let mut best = None;
+            let mut bw = tol;
+            for i in 0..n_con {
+                if !passive[i] && !excluded[i] && w[i] > bw {
+                    bw = w[i];
+                    best = Some(i);
+                }
+            }
+            let Some(j) = best else { break };
+            passive[j] = true;
+            for _inner in 0..n + 5 {
+                let z = reference_solve_passive(g, h, &passive);
+                let mut alpha = f64::INFINITY;
+                for i in 0..n_con {
+                    if passive[i] && z[i] <= 0.0 {
+                        let d = x[i] - z[i];
+                        let a = if d > 0.0 { x[i] / d } else { 0.0 };
+                        alpha = alpha.min(a);
+                    }
+                }
+                if !alpha.is_finite() {
+                    x = z;
+                    break;
+                }
+                x += (z - &x) * alpha;
+                let mut removed_new = false;
+                for i in 0..n_con {
+                    if passive[i] && x[i] <= 1e-14 * scale {
+                        passive[i] = false;
+                        x[i] = 0.0;
+                        if i == j {
+                            removed_new = true;
+                        }
+                    }
+                }
+                if removed_new {
+                    // Numerically unusable direction: do not pick it again this solve.
+                    excluded[j] = true;
+                    break;
+                }
+            }
+        }
+        (x, passive)
+    }
+
+    /// Least squares on the passive set (zero elsewhere), Cholesky with a tiny ridge fallback.
+    fn reference_solve_passive(
+        g: &DMatrix<f64>,
+        h: &DVector<f64>,
+        passive: &[bool],
+    ) -> DVector<f64> {
+        let idx: Vec<usize> = (0..h.len()).filter(|&i| passive[i]).collect();
+        let p = idx.len();
+        let mut out = DVector::zeros(h.len());
+        if p == 0 {
+            return out;
+        }
+        let mut gp = DMatrix::from_fn(p, p, |a, b| g[(idx[a], idx[b])]);
+        let hp = DVector::from_fn(p, |a, _| h[idx[a]]);
+        let z = match gp.clone().cholesky() {
+            Some(c) => c.solve(&hp),
+            None => {
+                let tr = (0..p).map(|a| gp[(a, a)]).sum::<f64>() / p as f64;
+                for a in 0..p {
+                    gp[(a, a)] += 1e-12 * tr.max(1e-300);
+                }
+                match gp.clone().cholesky() {
+                    Some(c) => c.solve(&hp),
+                    None => gp.lu().solve(&hp).unwrap_or_else(|| DVector::zeros(p)),
+                }
+            }
+        };
+        for (a, &i) in idx.iter().enumerate() {
+            out[i] = z[a];
+        }
+        out
+    }
+
+    /// A small deterministic generator (no test dependency needed).
+    fn lcg(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn nnls_is_bit_identical_to_the_nalgebra_reference() {
+        // Problems of the deconvolution's shape (shifted triangles plus a baseline, noisy
+        // data) and dense random ones, free columns or none, well and badly conditioned.
+        let mut st = 7u64;
+        let mut cases = 0;
+        for trial in 0..60 {
+            let nl = 5 + (trial * 7) % 90;
+            let len = 3 + (trial * 5) % 40;
+            let rows = nl + len + 10;
+            let step = 1 + trial % 3;
+            let n_free = trial % 3;
+            let cols = nl + n_free;
+            let mut a = DMatrix::zeros(rows, cols);
+            for c in 0..nl {
+                for i in 0..len {
+                    let r = (c * step) % (rows - len) + i;
+                    let u = i as f64 / (len - 1) as f64;
+                    a[(r, c)] = if trial % 4 == 3 {
+                        lcg(&mut st) - 0.3
+                    } else {
+                        1.0 - (2.0 * u - 1.0).abs()
+                    };
+                }
+            }
+            for f in 0..n_free {
+                for r in 0..rows {
+                    a[(r, nl + f)] = if f == 0 { 1.0 } else { r as f64 / rows as f64 };
+                }
+            }
+            let y = DVector::from_fn(rows, |r, _| {
+                (r as f64 * 0.07).sin() + 0.5 * lcg(&mut st) - 0.1 * trial as f64 / 60.0
+            });
+            let g = a.transpose() * &a;
+            let h = a.transpose() * &y;
+            let (x, p) = nnls_normal(&g, &h, nl);
+            let (xr, pr) = reference_nnls(&g, &h, nl);
+            assert_eq!(p, pr, "trial {trial}");
+            for (u, v) in x.iter().zip(xr.iter()) {
+                assert_eq!(u.to_bits(), v.to_bits(), "trial {trial}: {u} vs {v}");
+            }
+            cases += usize::from(p.iter().filter(|b| **b).count() > 1);
+        }
+        assert!(
+            cases > 40,
+            "the cases must exercise the passive solves: {cases}"
+        );
     }
 
     #[test]
