@@ -151,6 +151,33 @@ pub fn replay(
     Replay::start(inputs, cfg)?.run(sinks)
 }
 
+/// Items per message from the decoding thread, and messages it may be ahead by: enough to
+/// amortise the channel (a message per batch cost more than it saved, issue 18), little
+/// memory (16 × 64 batches of 100 samples).
+const DECODE_CHUNK_ITEMS: usize = 64;
+const DECODE_QUEUE_CHUNKS: usize = 16;
+
+type Decoded = Vec<Result<Item, RecordingError>>;
+
+/// The decoding side of [`run`]: the file's items in order, in chunks, stopping after a
+/// fatal error (as the reading side does) or when the reading side has gone.
+fn decode_ahead(source: &mut RecordingSource, tx: std::sync::mpsc::SyncSender<Decoded>) {
+    let mut chunk = Vec::with_capacity(DECODE_CHUNK_ITEMS);
+    while let Some(item) = source.next_item() {
+        let fatal = matches!(&item, Err(e) if is_fatal(e));
+        chunk.push(item);
+        if fatal || chunk.len() == DECODE_CHUNK_ITEMS {
+            let full = std::mem::replace(&mut chunk, Vec::with_capacity(DECODE_CHUNK_ITEMS));
+            if tx.send(full).is_err() || fatal {
+                return;
+            }
+        }
+    }
+    if !chunk.is_empty() {
+        let _ = tx.send(chunk);
+    }
+}
+
 fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayError> {
     let Replay {
         inputs,
@@ -229,52 +256,62 @@ fn run(r: Replay, sinks: &mut [Box<dyn Sink>]) -> Result<ReplayOutcome, ReplayEr
         }
         let before = pipeline.counters();
         let mut damaged = false;
-        while let Some(item) = source.next_item() {
-            match item {
-                Ok(Item::Batch(ch, b, log_ns)) => {
-                    last_ns = last_ns.max(b.t0_ns);
-                    // The agent's clock is the log time; where a file logs the batch start
-                    // (`log_time = t0`), the batch end.
-                    let end_ns = b.values.len().checked_sub(1).map_or(b.t0_ns, |l| {
-                        b.t0_ns.saturating_add(b.period_ns.saturating_mul(l as u64))
-                    });
-                    let arrival_ns = log_ns.map_or(end_ns, |t| t.max(end_ns));
-                    if let Some(r) = &mut recent {
-                        r.push(ch, &b);
-                    }
-                    let ev = pipeline.push_at(ch, &b, arrival_ns);
-                    emit(ev, &mut out, &mut recent, sinks)?;
-                    for a in pipeline
-                        .take_health_alerts()
-                        .into_iter()
-                        .chain(pipeline.take_modal_alerts())
-                    {
-                        for s in sinks.iter_mut() {
-                            s.alert(&a)?;
+        // The file is decoded ahead on a second thread (issue 18), in order, so the
+        // pipeline sees exactly the items it would see reading them itself.
+        std::thread::scope(|scope| -> Result<(), ReplayError> {
+            let (tx, rx) = std::sync::mpsc::sync_channel(DECODE_QUEUE_CHUNKS);
+            let src = &mut source;
+            scope.spawn(move || decode_ahead(src, tx));
+            'items: for chunk in rx {
+                for item in chunk {
+                    match item {
+                        Ok(Item::Batch(ch, b, log_ns)) => {
+                            last_ns = last_ns.max(b.t0_ns);
+                            // The agent's clock is the log time; where a file logs the batch start
+                            // (`log_time = t0`), the batch end.
+                            let end_ns = b.values.len().checked_sub(1).map_or(b.t0_ns, |l| {
+                                b.t0_ns.saturating_add(b.period_ns.saturating_mul(l as u64))
+                            });
+                            let arrival_ns = log_ns.map_or(end_ns, |t| t.max(end_ns));
+                            if let Some(r) = &mut recent {
+                                r.push(ch, &b);
+                            }
+                            let ev = pipeline.push_at(ch, &b, arrival_ns);
+                            emit(ev, &mut out, &mut recent, sinks)?;
+                            for a in pipeline
+                                .take_health_alerts()
+                                .into_iter()
+                                .chain(pipeline.take_modal_alerts())
+                            {
+                                for s in sinks.iter_mut() {
+                                    s.alert(&a)?;
+                                }
+                                out.alerts += 1;
+                            }
                         }
-                        out.alerts += 1;
-                    }
-                }
-                Ok(Item::Truth(t)) => {
-                    for s in sinks.iter_mut() {
-                        s.truth(&t)?;
-                    }
-                    out.truth.push(t)
-                }
-                Ok(Item::Vehicle(v)) if vehicle_records => pipeline.push_vehicle(v),
-                Ok(Item::Vehicle(_)) => {}
-                Ok(Item::Temperature(b)) => pipeline.push_temperature(&b),
-                Ok(Item::Skip) => {}
-                Err(e) => {
-                    let fatal = is_fatal(&e);
-                    fault(e.to_string(), last_ns, &mut out, sinks)?;
-                    if fatal {
-                        damaged = true;
-                        break;
+                        Ok(Item::Truth(t)) => {
+                            for s in sinks.iter_mut() {
+                                s.truth(&t)?;
+                            }
+                            out.truth.push(t)
+                        }
+                        Ok(Item::Vehicle(v)) if vehicle_records => pipeline.push_vehicle(v),
+                        Ok(Item::Vehicle(_)) => {}
+                        Ok(Item::Temperature(b)) => pipeline.push_temperature(&b),
+                        Ok(Item::Skip) => {}
+                        Err(e) => {
+                            let fatal = is_fatal(&e);
+                            fault(e.to_string(), last_ns, &mut out, sinks)?;
+                            if fatal {
+                                damaged = true;
+                                break 'items;
+                            }
+                        }
                     }
                 }
             }
-        }
+            Ok(())
+        })?;
         let now = pipeline.counters();
         // A stream that never delivered a sample (a damaged file ends early: that is said).
         if !damaged {
