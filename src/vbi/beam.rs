@@ -563,6 +563,37 @@ impl Beam {
     }
 }
 
+/// Mass-normalised modes of `K φ = ω² M φ` with ω ≤ `max_omega` (the first always):
+/// the circular frequencies ascending and Φ (one column per mode, `φᵀMφ = 1`).
+pub fn mass_normalised_modes(
+    k: &DMatrix<f64>,
+    m: &DMatrix<f64>,
+    max_omega: f64,
+) -> Option<(Vec<f64>, DMatrix<f64>)> {
+    let l = m.clone().cholesky()?.l();
+    let linv = l.clone().try_inverse()?;
+    let a = &linv * k * linv.transpose();
+    let a = (&a + a.transpose()) * 0.5;
+    let eig = SymmetricEigen::new(a);
+    let mut order: Vec<usize> = (0..eig.eigenvalues.len()).collect();
+    order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+    let keep: Vec<usize> = order
+        .iter()
+        .copied()
+        .enumerate()
+        .take_while(|&(rank, i)| rank == 0 || eig.eigenvalues[i].max(0.0).sqrt() <= max_omega)
+        .map(|(_, i)| i)
+        .collect();
+    let lt_inv = linv.transpose();
+    let mut phi = DMatrix::<f64>::zeros(k.nrows(), keep.len());
+    let mut omegas = Vec::with_capacity(keep.len());
+    for (c, &i) in keep.iter().enumerate() {
+        phi.set_column(c, &(&lt_inv * eig.eigenvectors.column(i)));
+        omegas.push(eig.eigenvalues[i].max(0.0).sqrt());
+    }
+    Some((omegas, phi))
+}
+
 /// Generalized eigenvalues of `K φ = ω² M φ` as ascending circular frequencies.
 pub fn generalized_eigenvalues(k: &DMatrix<f64>, m: &DMatrix<f64>) -> Option<Vec<f64>> {
     let l = m.clone().cholesky()?.l();

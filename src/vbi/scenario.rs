@@ -395,6 +395,67 @@ mod tests {
         }
     }
 
+    /// The free bridge stepped in modal coordinates against the physical Newmark step (a
+    /// probe keeps a crossing on the physical path): a crossing that starts from a vibrating
+    /// bridge (another's final state), runs its approach, crosses and rings for 3 s agrees
+    /// in every history to 1e-9 of its largest value, and the final state too.
+    #[test]
+    fn free_bridge_in_modal_coordinates_equals_the_physical_step() {
+        for (span, class, kmh, seed) in [
+            (15.0, VehicleClass::Bd7, 90.0, 5),
+            (35.0, VehicleClass::Sa6, 65.0, 6),
+        ] {
+            let first = CrossingSpec::stock(span, class, kmh, seed).unwrap();
+            let start = run_crossing(&first).unwrap().result.final_state;
+            let mut spec = CrossingSpec::stock(span, class, kmh, seed + 10).unwrap();
+            spec.solver.tail_s = 3.0;
+            let beam = Beam::new(&spec.beam).unwrap();
+            let vehicle = Vehicle::new(&spec.vehicle).unwrap();
+            let road =
+                RoadProfile::generate(&spec.road, -spec.approach_m - 30.0, span + 1.0, spec.seed)
+                    .unwrap();
+            let on = VehicleOnRoad {
+                vehicle,
+                x_front_0_m: -spec.approach_m,
+                speed_mps: spec.speed_mps,
+                accel_mps2: 0.0,
+            };
+            let modal = simulate(&beam, &[on.clone()], &road, &spec.solver, Some(&start)).unwrap();
+            let mut phys_opts = spec.solver.clone();
+            phys_opts.probes_m = vec![span / 2.0];
+            let phys = simulate(&beam, &[on], &road, &phys_opts, Some(&start)).unwrap();
+            let peak = |b: &[f64]| b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let close = |a: &[f64], b: &[f64], what: &str, scale: f64| {
+                assert_eq!(a.len(), b.len(), "{what}");
+                let tol = 1e-9;
+                let worst = a
+                    .iter()
+                    .zip(b)
+                    .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                assert!(worst <= tol * scale, "{span} m {what}: {worst} of {scale}");
+            };
+            let (m, w, wd) = (
+                peak(&phys.moment_nm),
+                peak(&phys.deflection_m),
+                peak(&phys.velocity_mps),
+            );
+            close(&modal.moment_nm, &phys.moment_nm, "moment", m);
+            close(&modal.deflection_m, &phys.deflection_m, "deflection", w);
+            close(
+                &modal.accel_mps2,
+                &phys.accel_mps2,
+                "acceleration",
+                peak(&phys.accel_mps2),
+            );
+            // The final state has decayed for 3 s: against the largest midspan deflection
+            // and velocity of the crossing (its own scale is 1e-4 of them).
+            close(&modal.final_state.u, &phys.final_state.u, "final u", w);
+            close(&modal.final_state.v, &phys.final_state.v, "final v", wd);
+            // The bridge was vibrating before the axle arrived: the modal phase did work.
+            assert!(modal.moment_nm[10].abs() > 0.0);
+        }
+    }
+
     #[test]
     fn custom_bridge_errors_name_keys() {
         let b = BridgeSection {

@@ -54,6 +54,131 @@ struct Kin {
     dn: [f64; 4],
 }
 
+/// The unloaded bridge in its modal coordinates (issue 18). While no axle is on the bridge
+/// it is uncoupled and linear with Rayleigh damping, so Newmark's step splits into one
+/// scalar recurrence per mode (`φᵀMφ = 1`, `K` and `C` = αM + βK diagonal) — the same
+/// method, exact to rounding, at a fraction of the dense `A⁻¹` product. All modes are kept;
+/// the state is projected in (`q = ΦᵀM u`) when the bridge becomes free and back
+/// (`u = Φ q`) when an axle arrives or the crossing ends.
+struct FreeModes {
+    /// Φ, one column per mode.
+    phi: DMatrix<f64>,
+    /// ΦᵀM.
+    proj: DMatrix<f64>,
+    omega2: Vec<f64>,
+    damping: Vec<f64>,
+    /// Midspan moment of each mode's displacement, velocity and acceleration.
+    lu: Vec<f64>,
+    lv: Vec<f64>,
+    la: Vec<f64>,
+    /// Φ's midspan row.
+    mid: Vec<f64>,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+    /// The bridge is stepped here now (the physical `u[..nb]` is stale meanwhile).
+    active: bool,
+}
+
+impl FreeModes {
+    fn new(beam: &Beam) -> Option<FreeModes> {
+        let (omegas, phi) =
+            crate::vbi::beam::mass_normalised_modes(&beam.k, &beam.m, f64::INFINITY)?;
+        let n = beam.n_free;
+        if omegas.len() != n {
+            return None;
+        }
+        let (alpha, beta) = beam.rayleigh;
+        let z = vec![0.0; n];
+        let (mut lu, mut lv, mut la) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for j in 0..n {
+            let col: Vec<f64> = phi.column(j).iter().copied().collect();
+            lu[j] = beam.midspan_moment(&col, &z, &z, &[]);
+            lv[j] = beam.midspan_moment(&z, &col, &z, &[]);
+            la[j] = beam.midspan_moment(&z, &z, &col, &[]);
+        }
+        let mid = match beam.mid_w_dof() {
+            Some(d) => phi.row(d).iter().copied().collect(),
+            None => vec![0.0; n],
+        };
+        let omega2: Vec<f64> = omegas.iter().map(|w| w * w).collect();
+        Some(FreeModes {
+            proj: phi.transpose() * &beam.m,
+            phi,
+            damping: omega2.iter().map(|w2| alpha + beta * w2).collect(),
+            omega2,
+            lu,
+            lv,
+            la,
+            mid,
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            qdd: vec![0.0; n],
+            active: false,
+        })
+    }
+
+    fn enter(&mut self, u: &[f64], v: &[f64], a: &[f64]) {
+        let p = |x: &[f64]| {
+            (&self.proj * DVector::from_column_slice(x))
+                .as_slice()
+                .to_vec()
+        };
+        self.q = p(u);
+        self.qd = p(v);
+        self.qdd = p(a);
+        self.active = true;
+    }
+
+    fn leave(&mut self, u: &mut [f64], v: &mut [f64], a: &mut [f64]) {
+        let back = |q: &[f64], out: &mut [f64]| {
+            out.copy_from_slice((&self.phi * DVector::from_column_slice(q)).as_slice())
+        };
+        back(&self.q, u);
+        back(&self.qd, v);
+        back(&self.qdd, a);
+        self.active = false;
+    }
+
+    /// One Newmark step of every mode, unloaded.
+    fn step(&mut self, dt: f64) {
+        for j in 0..self.q.len() {
+            let (k, c) = (self.omega2[j], self.damping[j]);
+            let (q, qd, qdd) = (self.q[j], self.qd[j], self.qdd[j]);
+            let qh = q + dt * qd + (0.5 - BETA) * dt * dt * qdd;
+            let vh = qd + (1.0 - GAMMA) * dt * qdd;
+            let acc = (-k * qh - c * vh) / (1.0 + GAMMA * dt * c + BETA * dt * dt * k);
+            self.qdd[j] = acc;
+            self.q[j] = qh + BETA * dt * dt * acc;
+            self.qd[j] = vh + GAMMA * dt * acc;
+        }
+    }
+
+    fn dot(a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| x * y).sum()
+    }
+
+    /// Midspan deflection, velocity, acceleration and moment.
+    fn outputs(&self) -> (f64, f64, f64, f64) {
+        let m = Self::dot(&self.lu, &self.q)
+            + Self::dot(&self.lv, &self.qd)
+            + Self::dot(&self.la, &self.qdd);
+        (
+            Self::dot(&self.mid, &self.q),
+            Self::dot(&self.mid, &self.qd),
+            Self::dot(&self.mid, &self.qdd),
+            m,
+        )
+    }
+
+    /// `½uᵀKu + ½u̇ᵀMu̇`.
+    fn energy(&self) -> f64 {
+        (0..self.q.len())
+            .map(|j| 0.5 * (self.omega2[j] * self.q[j] * self.q[j] + self.qd[j] * self.qd[j]))
+            .sum()
+    }
+}
+
 /// Simulate vehicles crossing a bridge on a road profile: [`Crossing::assemble`], the
 /// vehicles' static equilibrium, one [`Crossing::step`] per time step, [`Crossing::finish`].
 pub fn simulate(
@@ -123,6 +248,9 @@ struct Crossing<'a> {
     max_moment: (f64, usize),
     /// Consecutive steps without any load from the vehicles.
     unloaded_steps: usize,
+    /// The free bridge's modal stepping ([`FreeModes`]); `None` where it does not apply
+    /// (the dense reference, probes) or the modes could not be found.
+    free: Option<FreeModes>,
     out: CrossingResult,
 }
 
@@ -381,6 +509,11 @@ impl<'a> Crossing<'a> {
             },
             max_moment: (f64::NEG_INFINITY, 0),
             unloaded_steps: 0,
+            free: if opts.method == Method::Fast && opts.probes_m.is_empty() {
+                FreeModes::new(beam)
+            } else {
+                None
+            },
             out,
         })
     }
@@ -437,8 +570,12 @@ impl<'a> Crossing<'a> {
             return false;
         }
         let nb = self.nb;
+        let bound = match &self.free {
+            Some(f) if f.active => (2.0 * f.energy()).sqrt() * tb.per_sqrt_energy,
+            _ => tb.bound(&self.kb, &self.u[..nb], &self.v[..nb]),
+        };
         // 1e-9: rounding can grow the energy by ~1e-16 a step.
-        tb.bound(&self.kb, &self.u[..nb], &self.v[..nb]) * (1.0 + 1e-9) < m_max
+        bound * (1.0 + 1e-9) < m_max
     }
 
     /// Records the outputs of the current state.
@@ -471,9 +608,15 @@ impl<'a> Crossing<'a> {
         } else {
             self.unloaded_steps = 0;
         }
+        let mut wdd = wdd;
+        let (mut w, mut wd) = (w, wd);
         let (moment, static_moment) = if self.bridge_at_rest && self.forces.is_empty() {
             // What the recovery gives for a bridge at rest and unloaded, without the work.
             (0.0, 0.0)
+        } else if let Some(f) = self.free.as_ref().filter(|f| f.active) {
+            let (fw, fwd, fwdd, m) = f.outputs();
+            (w, wd, wdd) = (fw, fwd, fwdd);
+            (m, 0.0)
         } else {
             (
                 beam.midspan_moment(ub, &v[..nb], &a[..nb], &self.forces),
@@ -514,22 +657,6 @@ impl<'a> Crossing<'a> {
             // Every axle has left: the vehicles no longer act on the bridge.
             self.vehicles_active = false;
         }
-        // A bridge at rest has zero predictors (they stay as they were set, 0). Zipped
-        // slices, not indices: the loops vectorise (the same arithmetic).
-        let from = if self.bridge_at_rest { nb } else { 0 };
-        let (u, v, a) = (
-            &self.u[from..ntot],
-            &self.v[from..ntot],
-            &self.a[from..ntot],
-        );
-        for ((uh, vh), ((u, v), a)) in self.uh[from..ntot]
-            .iter_mut()
-            .zip(&mut self.vh[from..ntot])
-            .zip(u.iter().zip(v).zip(a))
-        {
-            *uh = u + dt * v + (0.5 - BETA) * dt * dt * a;
-            *vh = v + (1.0 - GAMMA) * dt * a;
-        }
         if self.vehicles_active {
             kinematics(
                 self.beam,
@@ -545,6 +672,31 @@ impl<'a> Crossing<'a> {
         let any_on = self.kin.iter().any(|k| k.on);
         if any_on {
             self.bridge_at_rest = false;
+        }
+        // The free bridge is stepped in modal coordinates; an arriving axle couples it again.
+        if let Some(f) = &mut self.free {
+            if f.active && any_on {
+                f.leave(&mut self.u[..nb], &mut self.v[..nb], &mut self.a[..nb]);
+            } else if !f.active && !any_on && !self.bridge_at_rest {
+                f.enter(&self.u[..nb], &self.v[..nb], &self.a[..nb]);
+            }
+        }
+        let modal = self.free.as_ref().is_some_and(|f| f.active);
+        // A bridge at rest has zero predictors (they stay as they were set, 0). Zipped
+        // slices, not indices: the loops vectorise (the same arithmetic).
+        let from = if self.bridge_at_rest || modal { nb } else { 0 };
+        let (u, v, a) = (
+            &self.u[from..ntot],
+            &self.v[from..ntot],
+            &self.a[from..ntot],
+        );
+        for ((uh, vh), ((u, v), a)) in self.uh[from..ntot]
+            .iter_mut()
+            .zip(&mut self.vh[from..ntot])
+            .zip(u.iter().zip(v).zip(a))
+        {
+            *uh = u + dt * v + (0.5 - BETA) * dt * dt * a;
+            *vh = v + (1.0 - GAMMA) * dt * a;
         }
         self.assemble_rhs();
         // Solve A ü = rhs.
@@ -571,16 +723,25 @@ impl<'a> Crossing<'a> {
                 self.a[i] = 0.0;
             }
         }
+        if let Some(f) = self.free.as_mut().filter(|f| f.active) {
+            f.step(dt);
+        }
         self.record();
         Ok(())
+    }
+
+    /// The physical bridge is not stepped this step: at rest, or free in modal coordinates.
+    fn bridge_idle(&self) -> bool {
+        self.bridge_at_rest || self.free.as_ref().is_some_and(|f| f.active)
     }
 
     /// `rhs = F − C v̂ − K û` at the predictors.
     fn assemble_rhs(&mut self) {
         let nb = self.nb;
+        let idle = self.bridge_idle();
         let (uh, vh, rhs) = (&self.uh, &self.vh, &mut self.rhs);
         rhs.iter_mut().for_each(|x| *x = 0.0);
-        if !self.bridge_at_rest {
+        if !idle {
             self.kb.matvec_sub(&uh[..nb], &mut rhs[..nb]);
             self.cb.matvec_sub(&vh[..nb], &mut rhs[..nb]);
         }
@@ -662,9 +823,10 @@ impl<'a> Crossing<'a> {
     fn solve_fast(&mut self, step: usize, any_on: bool) -> Result<(), VbiError> {
         let (dt, nb) = (self.dt, self.nb);
         let r = self.dyn_contacts.len();
+        let idle = self.bridge_idle();
         let (rhs, y) = (&self.rhs, &mut self.y);
         // y = A₀⁻¹ rhs (bridge block, then vehicle blocks).
-        if self.bridge_at_rest {
+        if idle {
             y[..nb].iter_mut().for_each(|x| *x = 0.0);
         } else {
             dense_matvec(&self.ab_inv, &rhs[..nb], &mut y[..nb]);
@@ -760,6 +922,9 @@ impl<'a> Crossing<'a> {
     /// The histories and the final bridge state.
     fn finish(mut self) -> CrossingResult {
         let nb = self.nb;
+        if let Some(f) = self.free.as_mut().filter(|f| f.active) {
+            f.leave(&mut self.u[..nb], &mut self.v[..nb], &mut self.a[..nb]);
+        }
         self.out.final_state = BridgeState {
             u: self.u[..nb].to_vec(),
             v: self.v[..nb].to_vec(),
