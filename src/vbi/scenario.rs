@@ -420,7 +420,14 @@ mod tests {
                 speed_mps: spec.speed_mps,
                 accel_mps2: 0.0,
             };
-            let modal = simulate(&beam, &[on.clone()], &road, &spec.solver, Some(&start)).unwrap();
+            let modal = simulate(
+                &beam,
+                std::slice::from_ref(&on),
+                &road,
+                &spec.solver,
+                Some(&start),
+            )
+            .unwrap();
             let mut phys_opts = spec.solver.clone();
             phys_opts.probes_m = vec![span / 2.0];
             let phys = simulate(&beam, &[on], &road, &phys_opts, Some(&start)).unwrap();
