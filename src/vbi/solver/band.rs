@@ -37,29 +37,28 @@ impl Band {
         Band { lo, rows }
     }
 
+    /// (M x)_i.
+    fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
+        let (row, l) = (&self.rows[i], self.lo[i]);
+        row.iter()
+            .zip(&x[l..l + row.len()])
+            .map(|(a, b)| a * b)
+            .sum()
+    }
+
     /// xᵀ M x.
     pub(super) fn quad(&self, x: &[f64]) -> f64 {
         let mut q = 0.0;
-        for (i, (row, &l)) in self.rows.iter().zip(&self.lo).enumerate() {
-            let s: f64 = row
-                .iter()
-                .zip(&x[l..l + row.len()])
-                .map(|(a, b)| a * b)
-                .sum();
-            q += x[i] * s;
+        for (i, xi) in x.iter().enumerate().take(self.rows.len()) {
+            q += xi * self.row_dot(i, x);
         }
         q
     }
 
     /// out −= M x.
     pub(super) fn matvec_sub(&self, x: &[f64], out: &mut [f64]) {
-        for (i, (row, &l)) in self.rows.iter().zip(&self.lo).enumerate() {
-            let s: f64 = row
-                .iter()
-                .zip(&x[l..l + row.len()])
-                .map(|(a, b)| a * b)
-                .sum();
-            out[i] -= s;
+        for (i, o) in out.iter_mut().enumerate().take(self.rows.len()) {
+            *o -= self.row_dot(i, x);
         }
     }
 }
