@@ -221,6 +221,8 @@ pub struct Beam {
     pub rayleigh: (f64, f64),
     /// Natural circular frequencies, rad/s, ascending.
     pub omegas: Vec<f64>,
+    /// Mass-normalised mode shapes over free DOFs, one column per frequency of `omegas`.
+    pub modes: DMatrix<f64>,
     /// Midspan node index.
     pub mid_node: usize,
     /// Static midspan moment per unit nodal force: `M = ζ·F − local(F)`.
@@ -324,7 +326,7 @@ impl Beam {
         };
         let k = reduce(&kg);
         let m = reduce(&mg);
-        let omegas = generalized_eigenvalues(&k, &m).ok_or(VbiError::Singular {
+        let (omegas, modes) = generalized_modes(&k, &m).ok_or(VbiError::Singular {
             what: "bridge stiffness/mass (is the beam a mechanism? check supports)".into(),
         })?;
         if omegas.len() < 2 || omegas[0] <= 0.0 {
@@ -348,6 +350,7 @@ impl Beam {
             c,
             rayleigh: (alpha, beta),
             omegas,
+            modes,
             mid_node: ne / 2,
             zeta_static: DVector::zeros(0),
         };
@@ -563,13 +566,10 @@ impl Beam {
     }
 }
 
-/// Mass-normalised modes of `K φ = ω² M φ` with ω ≤ `max_omega` (the first always):
-/// the circular frequencies ascending and Φ (one column per mode, `φᵀMφ = 1`).
-pub fn mass_normalised_modes(
-    k: &DMatrix<f64>,
-    m: &DMatrix<f64>,
-    max_omega: f64,
-) -> Option<(Vec<f64>, DMatrix<f64>)> {
+/// Modes of `K φ = ω² M φ`: the circular frequencies ascending (a negative eigenvalue gives
+/// a negative ω, so a mechanism shows) and Φ, mass-normalised (`φᵀMφ = 1`), one column
+/// per frequency.
+pub fn generalized_modes(k: &DMatrix<f64>, m: &DMatrix<f64>) -> Option<(Vec<f64>, DMatrix<f64>)> {
     let l = m.clone().cholesky()?.l();
     let linv = l.clone().try_inverse()?;
     let a = &linv * k * linv.transpose();
@@ -577,37 +577,15 @@ pub fn mass_normalised_modes(
     let eig = SymmetricEigen::new(a);
     let mut order: Vec<usize> = (0..eig.eigenvalues.len()).collect();
     order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
-    let keep: Vec<usize> = order
-        .iter()
-        .copied()
-        .enumerate()
-        .take_while(|&(rank, i)| rank == 0 || eig.eigenvalues[i].max(0.0).sqrt() <= max_omega)
-        .map(|(_, i)| i)
-        .collect();
     let lt_inv = linv.transpose();
-    let mut phi = DMatrix::<f64>::zeros(k.nrows(), keep.len());
-    let mut omegas = Vec::with_capacity(keep.len());
-    for (c, &i) in keep.iter().enumerate() {
+    let mut phi = DMatrix::<f64>::zeros(k.nrows(), order.len());
+    let mut omegas = Vec::with_capacity(order.len());
+    for (c, &i) in order.iter().enumerate() {
         phi.set_column(c, &(&lt_inv * eig.eigenvectors.column(i)));
-        omegas.push(eig.eigenvalues[i].max(0.0).sqrt());
+        let l = eig.eigenvalues[i];
+        omegas.push(if l > 0.0 { l.sqrt() } else { -(-l).sqrt() });
     }
     Some((omegas, phi))
-}
-
-/// Generalized eigenvalues of `K φ = ω² M φ` as ascending circular frequencies.
-pub fn generalized_eigenvalues(k: &DMatrix<f64>, m: &DMatrix<f64>) -> Option<Vec<f64>> {
-    let l = m.clone().cholesky()?.l();
-    let linv = l.clone().try_inverse()?;
-    let a = &linv * k * linv.transpose();
-    let a = (&a + a.transpose()) * 0.5;
-    let eig = SymmetricEigen::new(a);
-    let mut w: Vec<f64> = eig
-        .eigenvalues
-        .iter()
-        .map(|&l| if l > 0.0 { l.sqrt() } else { -(-l).sqrt() })
-        .collect();
-    w.sort_by(|a, b| a.total_cmp(b));
-    Some(w)
 }
 
 #[cfg(test)]

@@ -61,9 +61,7 @@ struct Kin {
 /// the state is projected in (`q = ΦᵀM u`) when the bridge becomes free and back
 /// (`u = Φ q`) when an axle arrives or the crossing ends.
 struct FreeModes {
-    /// Φ, one column per mode.
-    phi: DMatrix<f64>,
-    /// ΦᵀM.
+    /// ΦᵀM (Φ itself is the beam's [`Beam::modes`]).
     proj: DMatrix<f64>,
     omega2: Vec<f64>,
     damping: Vec<f64>,
@@ -81,13 +79,10 @@ struct FreeModes {
 }
 
 impl FreeModes {
-    fn new(beam: &Beam) -> Option<FreeModes> {
-        let (omegas, phi) =
-            crate::vbi::beam::mass_normalised_modes(&beam.k, &beam.m, f64::INFINITY)?;
+    /// From the beam's modes (all of them: the projection is then exact).
+    fn new(beam: &Beam) -> FreeModes {
+        let (omegas, phi) = (&beam.omegas, &beam.modes);
         let n = beam.n_free;
-        if omegas.len() != n {
-            return None;
-        }
         let (alpha, beta) = beam.rayleigh;
         let z = vec![0.0; n];
         let (mut lu, mut lv, mut la) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
@@ -102,9 +97,8 @@ impl FreeModes {
             None => vec![0.0; n],
         };
         let omega2: Vec<f64> = omegas.iter().map(|w| w * w).collect();
-        Some(FreeModes {
+        FreeModes {
             proj: phi.transpose() * &beam.m,
-            phi,
             damping: omega2.iter().map(|w2| alpha + beta * w2).collect(),
             omega2,
             lu,
@@ -115,7 +109,7 @@ impl FreeModes {
             qd: vec![0.0; n],
             qdd: vec![0.0; n],
             active: false,
-        })
+        }
     }
 
     fn enter(&mut self, u: &[f64], v: &[f64], a: &[f64]) {
@@ -130,9 +124,10 @@ impl FreeModes {
         self.active = true;
     }
 
-    fn leave(&mut self, u: &mut [f64], v: &mut [f64], a: &mut [f64]) {
+    /// Back to the physical DOFs through `phi`, the beam's modes.
+    fn leave(&mut self, phi: &DMatrix<f64>, u: &mut [f64], v: &mut [f64], a: &mut [f64]) {
         let back = |q: &[f64], out: &mut [f64]| {
-            out.copy_from_slice((&self.phi * DVector::from_column_slice(q)).as_slice())
+            out.copy_from_slice((phi * DVector::from_column_slice(q)).as_slice())
         };
         back(&self.q, u);
         back(&self.qd, v);
@@ -158,17 +153,20 @@ impl FreeModes {
         a.iter().zip(b).map(|(x, y)| x * y).sum()
     }
 
-    /// Midspan deflection, velocity, acceleration and moment.
-    fn outputs(&self) -> (f64, f64, f64, f64) {
-        let m = Self::dot(&self.lu, &self.q)
-            + Self::dot(&self.lv, &self.qd)
-            + Self::dot(&self.la, &self.qdd);
+    /// Midspan deflection, velocity and acceleration.
+    fn midspan(&self) -> (f64, f64, f64) {
         (
             Self::dot(&self.mid, &self.q),
             Self::dot(&self.mid, &self.qd),
             Self::dot(&self.mid, &self.qdd),
-            m,
         )
+    }
+
+    /// Midspan moment (unloaded: the recovery is linear in the state).
+    fn moment(&self) -> f64 {
+        Self::dot(&self.lu, &self.q)
+            + Self::dot(&self.lv, &self.qd)
+            + Self::dot(&self.la, &self.qdd)
     }
 
     /// `½uᵀKu + ½u̇ᵀMu̇`.
@@ -249,7 +247,7 @@ struct Crossing<'a> {
     /// Consecutive steps without any load from the vehicles.
     unloaded_steps: usize,
     /// The free bridge's modal stepping ([`FreeModes`]); `None` where it does not apply
-    /// (the dense reference, probes) or the modes could not be found.
+    /// (the dense reference, probes).
     free: Option<FreeModes>,
     out: CrossingResult,
 }
@@ -509,11 +507,8 @@ impl<'a> Crossing<'a> {
             },
             max_moment: (f64::NEG_INFINITY, 0),
             unloaded_steps: 0,
-            free: if opts.method == Method::Fast && opts.probes_m.is_empty() {
-                FreeModes::new(beam)
-            } else {
-                None
-            },
+            free: (opts.method == Method::Fast && opts.probes_m.is_empty())
+                .then(|| FreeModes::new(beam)),
             out,
         })
     }
@@ -599,24 +594,22 @@ impl<'a> Crossing<'a> {
                 self.statics.push((k.x, -c.w_n));
             }
         }
-        let (w, wd, wdd) = match self.mid {
-            Some(d) => (u[d], v[d], a[d]),
-            None => (0.0, 0.0, 0.0),
+        let free = self.free.as_ref().filter(|f| f.active);
+        let (w, wd, wdd) = match (free, self.mid) {
+            (Some(f), _) => f.midspan(),
+            (None, Some(d)) => (u[d], v[d], a[d]),
+            (None, None) => (0.0, 0.0, 0.0),
         };
         if self.forces.is_empty() {
             self.unloaded_steps += 1;
         } else {
             self.unloaded_steps = 0;
         }
-        let mut wdd = wdd;
-        let (mut w, mut wd) = (w, wd);
         let (moment, static_moment) = if self.bridge_at_rest && self.forces.is_empty() {
             // What the recovery gives for a bridge at rest and unloaded, without the work.
             (0.0, 0.0)
-        } else if let Some(f) = self.free.as_ref().filter(|f| f.active) {
-            let (fw, fwd, fwdd, m) = f.outputs();
-            (w, wd, wdd) = (fw, fwd, fwdd);
-            (m, 0.0)
+        } else if let Some(f) = free {
+            (f.moment(), 0.0)
         } else {
             (
                 beam.midspan_moment(ub, &v[..nb], &a[..nb], &self.forces),
@@ -676,7 +669,12 @@ impl<'a> Crossing<'a> {
         // The free bridge is stepped in modal coordinates; an arriving axle couples it again.
         if let Some(f) = &mut self.free {
             if f.active && any_on {
-                f.leave(&mut self.u[..nb], &mut self.v[..nb], &mut self.a[..nb]);
+                f.leave(
+                    &self.beam.modes,
+                    &mut self.u[..nb],
+                    &mut self.v[..nb],
+                    &mut self.a[..nb],
+                );
             } else if !f.active && !any_on && !self.bridge_at_rest {
                 f.enter(&self.u[..nb], &self.v[..nb], &self.a[..nb]);
             }
@@ -923,7 +921,12 @@ impl<'a> Crossing<'a> {
     fn finish(mut self) -> CrossingResult {
         let nb = self.nb;
         if let Some(f) = self.free.as_mut().filter(|f| f.active) {
-            f.leave(&mut self.u[..nb], &mut self.v[..nb], &mut self.a[..nb]);
+            f.leave(
+                &self.beam.modes,
+                &mut self.u[..nb],
+                &mut self.v[..nb],
+                &mut self.a[..nb],
+            );
         }
         self.out.final_state = BridgeState {
             u: self.u[..nb].to_vec(),
